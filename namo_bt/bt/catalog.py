@@ -1,0 +1,111 @@
+"""The mission's leaf node types: names, ports and meaning, shared by all implementations.
+
+Skills (``category="skill"``) get their scripted default from :mod:`namo_bt.skills.scripted`; the real
+robot skills register under the same names (``registry.add_leaf_impl(name, "robot", cls, default=True)``)
+and must accept these ports. Decision leaves get their implementation from :mod:`namo_bt.bt.decisions`.
+"""
+
+from __future__ import annotations
+
+from namo_bt.bt import keys as K
+from namo_bt.bt.ports import in_port, inout_port, out_port
+from namo_bt.bt.registry import ACTION, CONDITION, NodeType, Registry
+
+
+def _ref(key: str) -> str:
+    return "{" + key + "}"
+
+
+RELOCATION_IN = in_port("relocation", "Relocation", _ref(K.RELOCATION), "the relocation being executed")
+
+SKILL_TYPES: tuple[NodeType, ...] = (
+    NodeType("ObserveWorld", ACTION, (
+        out_port("world", "World", _ref(K.WORLD), "observed robot and object poses"),
+    ), "observe robot and object poses from the backend; SUCCESS once written", "skill"),
+    NodeType("Navigate", ACTION, (
+        in_port("route", "list[Pose2]", _ref(K.ROUTE), "base route to follow (last pose = target)"),
+        in_port("goal", "Pose2", _ref(K.GOAL), "final pose when the route is empty"),
+        in_port("position_tolerance_m", "float", 0.10, "goal position tolerance", minimum=0),
+        in_port("yaw_tolerance_deg", "float", 10.0, "goal heading tolerance", minimum=0),
+    ), "follow the route to its end; FAILURE when blocked/stalled or off the route", "skill"),
+    NodeType("Approach", ACTION, (
+        RELOCATION_IN,
+        in_port("position_tolerance_m", "float", 0.05, "approach pose tolerance", minimum=0),
+    ), "drive to relocation.approach_pose in front of the first contact face", "skill"),
+    NodeType("MakeContact", ACTION, (
+        RELOCATION_IN,
+        out_port("contact_mode", "ContactMode", _ref(K.CONTACT_MODE), "established (face, anchor)"),
+    ), "bring the pusher pad onto relocation.modes[0]; SUCCESS on contact", "skill"),
+    NodeType("PushWithSwitching", ACTION, (
+        RELOCATION_IN,
+        inout_port("contact_mode", "ContactMode", _ref(K.CONTACT_MODE), "current contact mode"),
+        in_port("position_tolerance_m", "float", 0.05, "object target position tolerance", minimum=0),
+        in_port("yaw_tolerance_deg", "float", 5.0, "object target yaw tolerance", minimum=0),
+    ), "push the object along relocation.push_path, switching contact at mode changes", "skill"),
+    NodeType("SwitchContact", ACTION, (
+        RELOCATION_IN,
+        inout_port("contact_mode", "ContactMode", _ref(K.CONTACT_MODE), "mode to leave / mode reached"),
+    ), "disengage, reposition and re-contact on the next planned mode", "skill"),
+    NodeType("Retreat", ACTION, (
+        RELOCATION_IN,
+        in_port("distance_m", "float", 0.4, "how far to back off from the object", minimum=0),
+        out_port("contact_mode", "ContactMode", _ref(K.CONTACT_MODE), "cleared (None)"),
+    ), "stow the arm and back away from the pushed object", "skill"),
+    NodeType("WorldConsistent", CONDITION, (
+        in_port("relocations", "list[Relocation]", _ref(K.RELOCATIONS), "the plan being executed"),
+        in_port("index", "int", _ref(K.RELOCATION_INDEX), "relocations done so far"),
+        in_port("tolerance_m", "float", 0.15, "allowed deviation of not-yet-moved objects", minimum=0),
+    ), "SUCCESS while observed objects match the plan; FAILURE when the world deviated", "skill"),
+)
+
+DECISION_TYPES: tuple[NodeType, ...] = (
+    NodeType("DecideDetourOrInteract", ACTION, (
+        in_port("scene", "Scene", _ref(K.SCENE)),
+        in_port("world", "World", _ref(K.WORLD)),
+        out_port("plan", "NamoPlan", _ref(K.PLAN)),
+        out_port("strategy", "str", _ref(K.STRATEGY)),
+        out_port("hypothesis", "Hypothesis", _ref(K.HYPOTHESIS)),
+        out_port("route", "list[Pose2]", _ref(K.ROUTE)),
+    ), "compare the navigation-only hypothesis with interaction", "decision"),
+    NodeType("IsStrategy", CONDITION, (
+        in_port("strategy", "str", _ref(K.STRATEGY)),
+        in_port("expected", "str", "navigation-only", choices=("navigation-only", "namo", "blocked")),
+    ), "SUCCESS when the decided strategy equals `expected`", "decision"),
+    NodeType("InferBlockers", ACTION, (
+        in_port("scene", "Scene", _ref(K.SCENE)),
+        in_port("world", "World", _ref(K.WORLD)),
+        in_port("plan", "NamoPlan", _ref(K.PLAN)),
+        out_port("blockers", "list[str]", _ref(K.BLOCKERS)),
+    ), "find the key blockers on the reference paths (Eq. 4-5)", "decision"),
+    NodeType("PlanRelocation", ACTION, (
+        in_port("scene", "Scene", _ref(K.SCENE)),
+        in_port("world", "World", _ref(K.WORLD)),
+        in_port("blockers", "list[str]", _ref(K.BLOCKERS)),
+        out_port("relocations", "list[Relocation]", _ref(K.RELOCATIONS)),
+        out_port("route", "list[Pose2]", _ref(K.ROUTE)),
+        out_port("hypothesis", "Hypothesis", _ref(K.HYPOTHESIS)),
+        out_port("failure", "str", _ref(K.RELOCATION_FAILURE)),
+    ), "plan direct relocations of the blockers (Eq. 6-9)", "decision"),
+    NodeType("ExpandDependenciesLLM", ACTION, (
+        in_port("scene", "Scene", _ref(K.SCENE)),
+        in_port("world", "World", _ref(K.WORLD)),
+        in_port("blockers", "list[str]", _ref(K.BLOCKERS)),
+        in_port("failure", "str", _ref(K.RELOCATION_FAILURE)),
+        out_port("relocations", "list[Relocation]", _ref(K.RELOCATIONS)),
+        out_port("route", "list[Pose2]", _ref(K.ROUTE)),
+        out_port("hypothesis", "Hypothesis", _ref(K.HYPOTHESIS)),
+        inout_port("llm_calls", "int", _ref(K.LLM_CALLS)),
+    ), "LLM dependency expansion (Eq. 10), verified by the planner", "decision"),
+)
+
+
+def register(registry: Registry) -> None:
+    """Declare the skill and decision node types; decisions get their real implementation."""
+    from namo_bt.bt import decisions
+
+    for node_type in DECISION_TYPES:
+        registry.add_type(node_type, decisions.factory_for(node_type.id), impl="planner")
+    for node_type in SKILL_TYPES:
+        from namo_bt.skills.scripted import ScriptedSkill
+
+        registry.add_type(node_type, ScriptedSkill.factory, impl="scripted")

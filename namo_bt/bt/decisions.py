@@ -1,0 +1,199 @@
+"""Decision behaviours: detour-or-interact, infer blockers, plan relocation, LLM fallback.
+
+Each calls the :class:`~namo_bt.bt.service.PlanningService` given to ``tree.setup(planning=...)``.
+Planning can take seconds, so unless the service says ``run_inline`` the call runs in a worker
+thread and the behaviour stays RUNNING until it returns: ``update()`` never blocks. A halted
+decision abandons its pending call (its result is dropped).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+from collections.abc import Callable
+from typing import Any
+
+import py_trees
+from py_trees.common import Status
+
+from namo_bt.bt.ports import PortBinding
+from namo_bt.bt.registry import Factory, NodeType
+from namo_bt.bt.service import PlanningFailed
+
+_POOL: concurrent.futures.ThreadPoolExecutor | None = None
+
+
+def _pool() -> concurrent.futures.ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="namo-bt-planning")
+    return _POOL
+
+
+class PlanningSetupError(RuntimeError):
+    """The tree was set up without a planning service."""
+
+
+class PlannerCall(py_trees.behaviour.Behaviour):
+    """Base for decisions: ``call()`` runs the service (inline or in the worker), ``apply(result)``
+    writes outputs and returns the final status. PlanningFailed → FAILURE with the reason."""
+
+    def __init__(self, name: str, ports: PortBinding):
+        super().__init__(name)
+        self.ports = ports
+        self.service: Any = None
+        self.future: concurrent.futures.Future | None = None
+
+    def setup(self, **kwargs: Any) -> None:
+        self.service = kwargs.get("planning")
+        if self.service is None:
+            raise PlanningSetupError(f"decision {self.name} needs tree.setup(planning=<PlanningService>)")
+
+    def call(self) -> Any:
+        raise NotImplementedError
+
+    def apply(self, result: Any) -> Status:
+        raise NotImplementedError
+
+    def on_failure(self, reason: str) -> None:
+        """Hook: record why planning failed."""
+
+    def initialise(self) -> None:
+        self.future = None
+        if not getattr(self.service, "run_inline", False):
+            self.future = _pool().submit(self.call)
+
+    def _finish(self, compute: Callable[[], Any]) -> Status:
+        try:
+            result = compute()
+        except PlanningFailed as exc:
+            self.feedback_message = str(exc)
+            self.on_failure(str(exc))
+            return Status.FAILURE
+        return self.apply(result)
+
+    def update(self) -> Status:
+        if self.future is None:
+            return self._finish(self.call)
+        if not self.future.done():
+            self.feedback_message = "planning..."
+            return Status.RUNNING
+        future, self.future = self.future, None
+        return self._finish(future.result)
+
+    def terminate(self, new_status: Status) -> None:
+        if self.future is not None:
+            self.future.cancel()
+            self.future = None
+
+
+class DecideDetourOrInteract(PlannerCall):
+    """Compare navigation-only with interaction (Eq. 1-3).
+
+    Blackboard in: ``scene``, ``world``. Out: ``plan``, ``strategy`` (navigation-only | namo |
+    blocked), ``hypothesis``, ``route`` (the detour, for navigation-only).
+    SUCCESS: a strategy was decided. FAILURE: the planner failed outright. RUNNING: planning.
+    """
+
+    def call(self) -> Any:
+        return self.service.decide(self.ports.get("scene"), self.ports.get("world"))
+
+    def apply(self, decision: Any) -> Status:
+        self.ports.set("plan", decision.plan)
+        self.ports.set("strategy", decision.strategy)
+        self.ports.set("hypothesis", decision.hypothesis)
+        self.ports.set("route", list(decision.route))
+        self.feedback_message = decision.strategy
+        return Status.SUCCESS
+
+
+class IsStrategy(py_trees.behaviour.Behaviour):
+    """Condition. Blackboard in: ``strategy``. SUCCESS when it equals the ``expected`` port, else FAILURE."""
+
+    def __init__(self, name: str, ports: PortBinding):
+        super().__init__(name)
+        self.ports = ports
+
+    def update(self) -> Status:
+        return Status.SUCCESS if self.ports.get("strategy") == self.ports.get("expected") else Status.FAILURE
+
+
+class InferBlockers(PlannerCall):
+    """Key blockers on the reference paths (Eq. 4-5).
+
+    Blackboard in: ``scene``, ``world``, ``plan``. Out: ``blockers`` (object ids).
+    SUCCESS: at least one blocker. FAILURE: none found (interaction cannot help). RUNNING: planning.
+    """
+
+    def call(self) -> Any:
+        return self.service.infer_blockers(self.ports.get("scene"), self.ports.get("world"), self.ports.get("plan"))
+
+    def apply(self, blockers: Any) -> Status:
+        blockers = list(blockers)
+        self.ports.set("blockers", blockers)
+        self.feedback_message = ", ".join(blockers) or "no blockers"
+        return Status.SUCCESS if blockers else Status.FAILURE
+
+
+class PlanRelocation(PlannerCall):
+    """Direct relocation planning for the blockers (Eq. 6-9), no LLM.
+
+    Blackboard in: ``scene``, ``world``, ``blockers``. Out: ``relocations`` (execution order),
+    ``route``, ``hypothesis``; on failure ``failure`` (the reason, context for the LLM branch).
+    SUCCESS: a feasible relocation plan. FAILURE: none. RUNNING: planning.
+    """
+
+    def call(self) -> Any:
+        return self.service.plan_relocations(
+            self.ports.get("scene"), self.ports.get("world"), list(self.ports.get("blockers") or [])
+        )
+
+    def apply(self, plan: Any) -> Status:
+        self.ports.set("relocations", list(plan.relocations))
+        self.ports.set("route", list(plan.route))
+        self.ports.set("hypothesis", plan.hypothesis)
+        self.feedback_message = f"{len(plan.relocations)} relocation(s)"
+        return Status.SUCCESS
+
+    def on_failure(self, reason: str) -> None:
+        self.ports.set("failure", reason)
+
+
+class ExpandDependenciesLLM(PlanRelocation):
+    """LLM fallback (Eq. 10): only reached when direct relocation failed; the proposal of auxiliary
+    obstacles and order is verified by the planner inside the service.
+
+    Blackboard in: ``scene``, ``world``, ``blockers``, ``failure``. Out: ``relocations``, ``route``,
+    ``hypothesis``; ``llm_calls`` incremented per call. SUCCESS: a verified plan. FAILURE: rejected
+    or no proposal. RUNNING: waiting for the LLM/planner.
+    """
+
+    def initialise(self) -> None:
+        self.ports.set("llm_calls", int(self.ports.get("llm_calls") or 0) + 1)
+        super().initialise()
+
+    def call(self) -> Any:
+        return self.service.expand_dependencies(
+            self.ports.get("scene"), self.ports.get("world"),
+            list(self.ports.get("blockers") or []), str(self.ports.get("failure") or ""),
+        )
+
+    def on_failure(self, reason: str) -> None:
+        """The LLM branch has no further fallback; the reason stays in feedback_message."""
+
+
+_CLASSES: dict[str, type] = {
+    "DecideDetourOrInteract": DecideDetourOrInteract,
+    "IsStrategy": IsStrategy,
+    "InferBlockers": InferBlockers,
+    "PlanRelocation": PlanRelocation,
+    "ExpandDependenciesLLM": ExpandDependenciesLLM,
+}
+
+
+def factory_for(node_id: str) -> Factory:
+    cls = _CLASSES[node_id]
+
+    def build(node_type: NodeType, name: str, ports: PortBinding, children: list) -> py_trees.behaviour.Behaviour:
+        return cls(name, ports)
+
+    return build

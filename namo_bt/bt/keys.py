@@ -1,0 +1,66 @@
+"""Blackboard key names shared by the mission tree, the decision behaviours and the skills.
+
+Every key a tree file may reference (``{key}`` in a port) is declared here with its type name, so the
+loader can check port/key type compatibility at load time. Type names are the strings used by
+:mod:`namo_bt.bt.ports` (``"Pose2"``, ``"list[Relocation]"``, ...). Keys are stored by py_trees with a
+leading slash (``/plan``); the names here are without it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class KeySpec:
+    """One blackboard key: its name, value type name and meaning."""
+
+    name: str
+    type: str
+    doc: str
+
+
+SCENE = "scene"
+WORLD = "world"
+GOAL = "goal"
+PLAN = "plan"
+HYPOTHESIS = "hypothesis"
+STRATEGY = "strategy"
+ROUTE = "route"
+BLOCKERS = "blockers"
+RELOCATIONS = "relocations"
+RELOCATION = "relocation"
+RELOCATION_INDEX = "relocation_index"
+RELOCATION_FAILURE = "relocation_failure"
+CONTACT_MODE = "contact_mode"
+REPLANS = "replans"
+LLM_CALLS = "llm_calls"
+LAST_ERROR = "last_error"
+
+KEYS: dict[str, KeySpec] = {
+    k.name: k
+    for k in (
+        KeySpec(SCENE, "Scene", "the scene being executed (namo_bt.scene.Scene); given by the caller: Executive(blackboard=...)"),
+        KeySpec(WORLD, "World", "observed world: {'robot': Pose2, 'objects': {id: Pose2}}; updated by ObserveWorld"),
+        KeySpec(GOAL, "Pose2", "final base goal pose of the mission; given by the caller"),
+        KeySpec(PLAN, "NamoPlan", "last plan returned by the planning service (all hypotheses)"),
+        KeySpec(HYPOTHESIS, "Hypothesis", "the hypothesis being executed (plan.selected)"),
+        KeySpec(STRATEGY, "str", "'navigation-only', 'namo' or 'blocked' (nothing feasible without relocation)"),
+        KeySpec(ROUTE, "list[Pose2]", "base route to the goal, valid after all relocations are done"),
+        KeySpec(BLOCKERS, "list[str]", "ids of key blockers inferred on the reference paths"),
+        KeySpec(RELOCATIONS, "list[Relocation]", "planned relocations in execution order"),
+        KeySpec(RELOCATION, "Relocation", "the relocation being executed (set by ForEachRelocation)"),
+        KeySpec(RELOCATION_INDEX, "int", "index of the current relocation in `relocations`"),
+        KeySpec(RELOCATION_FAILURE, "str", "why direct relocation planning failed (context for the LLM branch)"),
+        KeySpec(CONTACT_MODE, "ContactMode", "current (face, anchor) contact mode of the pusher, or None"),
+        KeySpec(REPLANS, "int", "number of replans done so far (written by RateLimitedReplan)"),
+        KeySpec(LLM_CALLS, "int", "number of LLM dependency-expansion calls"),
+        KeySpec(LAST_ERROR, "str", "last exception caught by the safety guard, prefixed with its node path"),
+    )
+}
+
+
+def describe_keys() -> str:
+    """A table of all keys, for documentation and ``namo-bt tree --keys``."""
+    width = max(len(k) for k in KEYS)
+    return "\n".join(f"{k.name:<{width}}  {k.type:<17} {k.doc}" for k in KEYS.values())

@@ -1,0 +1,73 @@
+"""`namo-bt plan SCENE`: plan a NAMO mission and print the hypothesis table (DESIGN.md output contract).
+
+Exit codes: 0 a feasible plan was selected, 1 no feasible hypothesis (reason printed), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+from namo_bt.errors import UserError
+from namo_bt.scene import load_scene
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", help="built-in scene name (e.g. paper-scene-1) or a scene YAML file")
+    parser.add_argument("--json", metavar="FILE", help="write the plan as JSON to FILE")
+    parser.add_argument("--plot", metavar="FILE.png", help="write a figure of all hypotheses to FILE.png")
+    parser.add_argument("--planner", choices=("hybrid-astar", "ompl"), default="hybrid-astar",
+                        help="navigation planner backend (default: hybrid-astar)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--no-dependency-expansion", action="store_true",
+                        help="do not try auxiliary relocations (LLM/geometric dependency expansion)")
+    parser.add_argument("--quiet", "-q", action="store_true", help="no progress messages on stderr")
+
+
+def build_expander(disabled: bool):
+    """The default dependency expander when its module is installed, else None."""
+    if disabled or importlib.util.find_spec("namo_bt.planning.dependencies") is None:
+        return None
+    from namo_bt.planning import dependencies
+
+    factory = getattr(dependencies, "default_expander", None)
+    return factory() if factory is not None else None
+
+
+def _check_writable(path: str | None, what: str) -> None:
+    if path is None:
+        return
+    parent = Path(path).resolve().parent
+    if not parent.is_dir():
+        raise UserError(f"{what} {path}: directory {parent} does not exist")
+
+
+def run(args: argparse.Namespace) -> int:
+    scene = load_scene(args.scene)
+    _check_writable(args.json, "--json")
+    _check_writable(args.plot, "--plot")
+    from namo_bt.planning.namo import plan_namo
+
+    def progress(msg: str) -> None:
+        if not args.quiet:
+            print(f"[plan] {msg}", file=sys.stderr, flush=True)
+
+    plan = plan_namo(scene, planner=args.planner, seed=args.seed,
+                     expander=build_expander(args.no_dependency_expansion), progress=progress)
+    print(plan.table())
+    if args.json:
+        try:
+            Path(args.json).write_text(json.dumps(plan.to_json(), indent=1) + "\n", encoding="utf-8")
+        except OSError as exc:
+            raise UserError(f"--json {args.json}: cannot write ({exc})") from None
+    if args.plot:
+        from namo_bt.planning.plot import plot_plan
+
+        try:
+            plot_plan(plan, args.plot)
+        except OSError as exc:
+            raise UserError(f"--plot {args.plot}: cannot write ({exc})") from None
+    return 0 if plan.selected is not None else 1

@@ -1,0 +1,93 @@
+"""`namo-bt sim SCENE`: start the PyBullet backend and serve it over Zenoh until SIGINT/SIGTERM."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import signal
+import sys
+import time
+
+from namo_bt.errors import UserError
+from namo_bt.transport.session import DEFAULT_ENDPOINT, check_endpoint
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", metavar="SCENE", help="built-in scene name or scene YAML file")
+    parser.add_argument("--listen", default=DEFAULT_ENDPOINT, metavar="ENDPOINT",
+                        help=f"Zenoh endpoint to listen on (default {DEFAULT_ENDPOINT})")
+    parser.add_argument("--realtime", action="store_true",
+                        help="advance in real time and publish state at the control rate (default: lock-step)")
+    parser.add_argument("--gui", action="store_true", help="open the PyBullet GUI (implies visual meshes)")
+    parser.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")
+    parser.add_argument("--robot", default="namo", help="robot name in the key space namo/<robot>/... (default namo)")
+    parser.add_argument("--control-hz", type=float, default=50.0, help="control / state rate in real time (default 50)")
+    parser.add_argument("--command-timeout", type=float, default=0.5,
+                        help="seconds without a command after which the tracks stop (default 0.5)")
+    parser.add_argument("--quiet", action="store_true", help="log warnings only")
+
+
+def run(args: argparse.Namespace) -> int:
+    from namo_bt.scene import load_scene
+    from namo_bt.transport.keys import check_robot_name
+
+    try:
+        check_endpoint(args.listen)
+        check_robot_name(args.robot)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    if args.control_hz <= 0 or args.command_timeout <= 0:
+        raise UserError("--control-hz and --command-timeout must be positive")
+    if args.gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise UserError("--gui needs a display (DISPLAY is not set); run without --gui")
+    scene = load_scene(args.scene)
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, stream=sys.stderr,
+                        format="%(asctime)s %(name)s %(levelname)s: %(message)s")
+
+    from namo_bt.sim.server import BackendServer, ServerOptions
+
+    opts = ServerOptions(robot=args.robot, listen=args.listen, realtime=args.realtime,
+                         control_period=1.0 / args.control_hz, command_timeout=args.command_timeout,
+                         seed=args.seed, gui=args.gui)
+    server = BackendServer(scene, opts)
+    try:
+        server.start()
+    except Exception as exc:  # zenoh.ZError: port in use, bad endpoint
+        server.close()
+        raise UserError(f"cannot listen on {args.listen}: {exc}") from None
+
+    def on_signal(signum, _frame):
+        server.stop()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    _watch_parent(server)
+    print(f"namo-bt sim: serving '{scene.name}' for robot '{args.robot}' on {args.listen} "
+          f"({'real time' if args.realtime else 'lock-step'}); Ctrl-C to stop", file=sys.stderr, flush=True)
+    try:
+        server.serve()
+    finally:
+        server.close()
+    print("namo-bt sim: stopped", file=sys.stderr)
+    return 0
+
+
+def _watch_parent(server) -> None:
+    """If started by ``spawn_backend`` (parent pid in the environment), stop when that parent is gone."""
+    import threading
+
+    from namo_bt.transport.spawn import PARENT_PID_ENV
+
+    raw = os.environ.get(PARENT_PID_ENV, "")
+    if not raw.isdigit():
+        return
+    parent = int(raw)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        print(f"namo-bt sim: parent process {parent} is gone; stopping", file=sys.stderr, flush=True)
+        server.stop()
+
+    threading.Thread(target=watch, name="namo-sim-parent-watch", daemon=True).start()

@@ -1,0 +1,149 @@
+"""Reference paths, traversability corridors and key blockers (paper Sec. III-B-1, Eq. 4-5).
+
+With all movable obstacles removed, several distinct reference paths are planned: after each path is
+found, its centre line (minus the ends near start and goal) is forbidden and the query is repeated, so
+the next path takes another corridor; near-identical paths are dropped. The robot footprint plus safety
+margin swept along a path is its corridor C(pi). Movables intersecting C(pi) are the initial blockers
+(Eq. 4); those whose individual restoration makes the route infeasible are the key blockers (Eq. 5). The
+replanning for Eq. 5 is *path-conditioned*: it is restricted to a tube around the corridor, otherwise a
+restored box would just send the query into another corridor and nothing would ever be "key".
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from shapely.geometry import LineString, Point, Polygon
+from shapely.ops import unary_union
+
+from namo_bt.geometry import Pose2, footprint_polygon
+from namo_bt.planning.box_raster import densify, path_length
+from namo_bt.planning.world_nav import NavContext
+from namo_bt.scene import OVERLAP_TOLERANCE, Scene
+
+#: Paths whose Hausdorff distance is below this (m) are the same reference path.
+DUPLICATE_PATH_TOL = 1.0
+#: Width (m) added around a corridor for the path-conditioned replanning of Eq. 5.
+TUBE_WIDTH = 0.6
+
+
+@dataclass
+class ReferencePath:
+    """pi_ref_k with its corridor C(pi_ref_k), initial blockers (Eq. 4) and key blockers (Eq. 5)."""
+
+    index: int
+    path: list[Pose2]
+    length: float
+    corridor: Polygon
+    initial_blockers: list[str] = field(default_factory=list)
+    key_blockers: list[str] = field(default_factory=list)
+
+
+def sweep_corridor(path: Sequence[Pose2], footprint: tuple[float, float], margin: float) -> Polygon:
+    """C(pi): the union of the robot footprint grown by ``margin`` at every pose of a densified path."""
+    dense = densify(path, max_step=0.1)
+    return unary_union([footprint_polygon(p, footprint, margin) for p in dense])
+
+
+def initial_blockers(world: Scene, corridor: Polygon, path: Sequence[Pose2] | None = None) -> list[str]:
+    """Eq. 4: movables whose region intersects the corridor, ordered by where the path first meets them."""
+    hits = [m for m in world.movable if m.polygon.intersection(corridor).area > OVERLAP_TOLERANCE]
+    if path is None:
+        return [m.id for m in hits]
+    return [m.id for m in sorted(hits, key=lambda m: first_contact_index(world, m.id, path))]
+
+
+def first_contact_index(world: Scene, obstacle_id: str, path: Sequence[Pose2]) -> int:
+    """Index of the first path pose whose footprint (plus margin) touches the obstacle (len(path) if none)."""
+    poly = world.movable_by_id(obstacle_id).polygon
+    fp, margin = world.robot.footprint, world.planner.safety_margin
+    for i, p in enumerate(path):
+        if footprint_polygon(p, fp, margin).intersects(poly):
+            return i
+    return len(path)
+
+
+def key_blockers(world: Scene, ref: ReferencePath, nav: NavContext, candidates: Sequence[str] | None = None
+                 ) -> list[str]:
+    """Eq. 5: the initial blockers whose individual restoration (in the reference world, route confined to
+    the tube around the corridor) makes the start-goal query fail. Falls back to all initial blockers when
+    no single one is key but together they block the route."""
+    cands = list(ref.initial_blockers if candidates is None else candidates)
+    if not cands:
+        return []
+    start, goal = world.robot.start, world.robot.goal
+    tube: Polygon | None = ref.corridor.buffer(TUBE_WIDTH)
+    tag: object = ("tube", ref.index)
+    empty = world.without_movables()
+    if not nav.plan(empty, start, goal, allowed=tube, tag=tag).ok:
+        tube, tag = None, None   # the tube is too tight for the planner: condition on the whole map
+    keys = []
+    for oid in cands:
+        restored = world.without_movables([m for m in world.movable_ids if m != oid])
+        if not nav.plan(restored, start, goal, allowed=tube, tag=tag).ok:
+            keys.append(oid)
+    if not keys:
+        together = world.without_movables([m for m in world.movable_ids if m not in cands])
+        if not nav.plan(together, start, goal, allowed=tube, tag=tag).ok:
+            keys = list(cands)
+    return keys
+
+
+def path_block(path: Sequence[Pose2], start: Pose2, goal: Pose2, keep_clear: float, width: float = 0.1
+               ) -> Polygon | None:
+    """A thin polygon along the path's centre line, minus discs of radius ``keep_clear`` at start and goal."""
+    pts = [(p.x, p.y) for p in densify(path, max_step=0.1)]
+    if len(pts) < 2:
+        return None
+    line = LineString(pts).buffer(width / 2.0)
+    clear = unary_union([Point(start.x, start.y).buffer(keep_clear), Point(goal.x, goal.y).buffer(keep_clear)])
+    block = line.difference(clear)
+    return None if block.is_empty else block
+
+
+def reference_paths(world: Scene, nav: NavContext, max_paths: int = 3, max_queries: int = 5,
+                    progress: Callable[[str], None] | None = None) -> list[ReferencePath]:
+    """Several distinct reference paths pi_ref_k with all movables removed, shortest first."""
+    empty = world.without_movables()
+    start, goal = world.robot.start, world.robot.goal
+    fp, margin = world.robot.footprint, world.planner.safety_margin
+    keep_clear = 0.5 * (fp[0] ** 2 + fp[1] ** 2) ** 0.5 + margin + 0.3
+    blocks: list[Polygon] = []
+    found: list[ReferencePath] = []
+    for q in range(max_queries):
+        res = nav.plan(empty, start, goal, extra_polygons=blocks, tag=("refs", q))
+        if not res.ok:
+            break
+        path = list(res.path)
+        line = LineString([(p.x, p.y) for p in path]) if len(path) > 1 else None
+        duplicate = line is not None and any(
+            line.hausdorff_distance(LineString([(p.x, p.y) for p in r.path])) < DUPLICATE_PATH_TOL for r in found
+        )
+        if not duplicate:
+            found.append(ReferencePath(len(found), path, path_length(path), sweep_corridor(path, fp, margin)))
+            if progress:
+                progress(f"reference path {len(found)}: {found[-1].length:.2f} m")
+            if len(found) >= max_paths:
+                break
+        block = path_block(path, start, goal, keep_clear)
+        if block is None:
+            break
+        blocks.append(block)
+    found.sort(key=lambda r: r.length)
+    for i, r in enumerate(found):
+        r.index = i
+    return found
+
+
+def infer_blockers(world: Scene, nav: NavContext, max_paths: int = 3,
+                   progress: Callable[[str], None] | None = None) -> list[ReferencePath]:
+    """Reference paths with their initial and key blockers filled in (Eq. 4-5)."""
+    refs = reference_paths(world, nav, max_paths=max_paths, progress=progress)
+    for r in refs:
+        r.initial_blockers = initial_blockers(world, r.corridor, r.path)
+        r.key_blockers = key_blockers(world, r, nav)
+        if progress:
+            progress(f"reference path {r.index + 1}: initial blockers {r.initial_blockers or '-'}, "
+                     f"key blockers {r.key_blockers or '-'}")
+    return refs

@@ -1,0 +1,220 @@
+"""Fast rectangle-vs-world checks and path utilities for the relocation search.
+
+The object push search checks thousands of box and robot rectangles per query, so it rasterises the world
+once (shapely, outside the inner loop) and tests rectangles by sampling points on a boolean grid (numpy only).
+Obstacles are grown by half a cell diagonal when rasterised so a sampled rectangle never misses a touch.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from namo_bt.geometry import Pose2, wrap_angle
+
+
+class ObstacleRaster:
+    """Boolean occupancy raster of some polygons inside ``bounds`` (outside the bounds counts as occupied)."""
+
+    def __init__(self, bounds: tuple[float, float, float, float], polygons: Iterable[Polygon],
+                 resolution: float = 0.05):
+        self.bounds = bounds
+        self.res = resolution
+        xmin, ymin, xmax, ymax = bounds
+        self.nx = max(1, int(math.ceil((xmax - xmin) / resolution)))
+        self.ny = max(1, int(math.ceil((ymax - ymin) / resolution)))
+        self.occ = np.zeros((self.ny, self.nx), dtype=bool)
+        grow = resolution * 0.5 * math.sqrt(2.0)
+        for poly in polygons:
+            if poly.is_empty:
+                continue
+            g = poly.buffer(grow, join_style="mitre")
+            bx0, by0, bx1, by1 = g.bounds
+            i0, i1 = self._clip_ix(bx0), self._clip_ix(bx1) + 1
+            j0, j1 = self._clip_iy(by0), self._clip_iy(by1) + 1
+            if i1 <= i0 or j1 <= j0:
+                continue
+            xs = xmin + (np.arange(i0, i1) + 0.5) * resolution
+            ys = ymin + (np.arange(j0, j1) + 0.5) * resolution
+            gx, gy = np.meshgrid(xs, ys)
+            self.occ[j0:j1, i0:i1] |= shapely.contains_xy(g, gx, gy)
+
+    def _clip_ix(self, x: float) -> int:
+        return int(min(max((x - self.bounds[0]) / self.res, 0), self.nx - 1))
+
+    def _clip_iy(self, y: float) -> int:
+        return int(min(max((y - self.bounds[1]) / self.res, 0), self.ny - 1))
+
+    def rects_free(self, poses: np.ndarray, length: float, width: float, margin: float = 0.0) -> np.ndarray:
+        """(N,) bool: whether each rectangle (length x width grown by margin) at poses (N,3) is free."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        local = _rect_samples(length + 2 * margin, width + 2 * margin, self.res)
+        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        wx = poses[:, 0:1] + c[:, None] * local[None, :, 0] - s[:, None] * local[None, :, 1]
+        wy = poses[:, 1:2] + s[:, None] * local[None, :, 0] + c[:, None] * local[None, :, 1]
+        ix = np.floor((wx - self.bounds[0]) / self.res).astype(np.int64)
+        iy = np.floor((wy - self.bounds[1]) / self.res).astype(np.int64)
+        inside = (ix >= 0) & (ix < self.nx) & (iy >= 0) & (iy < self.ny)
+        hit = np.ones_like(inside)
+        hit[inside] = self.occ[iy[inside], ix[inside]]
+        return ~np.any(hit, axis=1)
+
+    def rect_free(self, pose: Pose2, length: float, width: float, margin: float = 0.0) -> bool:
+        return bool(self.rects_free(np.array([pose.as_tuple()]), length, width, margin)[0])
+
+
+_SAMPLE_CACHE: dict[tuple[float, float, float], np.ndarray] = {}
+
+
+def _rect_samples(length: float, width: float, res: float, interior: float = 0.2) -> np.ndarray:
+    """Points covering a centred rectangle: its boundary at spacing <= ``res`` plus a coarse interior grid
+    (obstacles here are at least ``interior`` m wide, so they cannot hide between interior points)."""
+    key = (round(length, 4), round(width, 4), round(res, 4))
+    pts = _SAMPLE_CACHE.get(key)
+    if pts is None:
+        hl, hw = length / 2.0, width / 2.0
+        nx = max(2, int(math.ceil(length / res)) + 1)
+        ny = max(2, int(math.ceil(width / res)) + 1)
+        xs = np.linspace(-hl, hl, nx)
+        ys = np.linspace(-hw, hw, ny)
+        edge = [np.column_stack([xs, np.full(nx, hw)]), np.column_stack([xs, np.full(nx, -hw)]),
+                np.column_stack([np.full(ny, hl), ys]), np.column_stack([np.full(ny, -hl), ys])]
+        ix = np.linspace(-hl, hl, max(2, int(math.ceil(length / interior)) + 1))
+        iy = np.linspace(-hw, hw, max(2, int(math.ceil(width / interior)) + 1))
+        gx, gy = np.meshgrid(ix, iy)
+        edge.append(np.column_stack([gx.ravel(), gy.ravel()]))
+        pts = np.unique(np.round(np.vstack(edge), 6), axis=0)
+        _SAMPLE_CACHE[key] = pts
+    return pts
+
+
+# --- path utilities ------------------------------------------------------------------------------------
+
+def path_length(path: Sequence[Pose2]) -> float:
+    """Planar length of a pose sequence (m)."""
+    return float(sum(a.distance_to(b) for a, b in zip(path, path[1:], strict=False)))
+
+
+def densify(path: Sequence[Pose2], max_step: float = 0.25, max_turn: float = math.radians(15.0)) -> list[Pose2]:
+    """Insert interpolated poses so consecutive poses differ by at most ``max_step`` m and ``max_turn`` rad."""
+    if not path:
+        return []
+    out = [path[0]]
+    for a, b in zip(path, path[1:], strict=False):
+        dyaw = wrap_angle(b.yaw - a.yaw)
+        n = max(1, int(math.ceil(a.distance_to(b) / (max_step * 0.999))),
+                int(math.ceil(abs(dyaw) / (max_turn * 0.999))))
+        for k in range(1, n + 1):
+            t = k / n
+            out.append(Pose2(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), wrap_angle(a.yaw + t * dyaw)))
+    return out
+
+
+def poses_array(path: Sequence[Pose2]) -> np.ndarray:
+    return np.array([p.as_tuple() for p in path], dtype=float).reshape(-1, 3)
+
+
+# --- configuration-space lookups ----------------------------------------------------------------------
+
+class RectCSpace:
+    """Lazy configuration-space maps of one rectangle in an :class:`ObstacleRaster`, one per yaw bin.
+
+    Cell (i, j) of bin b is free when the rectangle centred anywhere in that cell, at any yaw within the
+    bin, overlaps no occupied cell (the rectangle is grown by the in-cell offset and the yaw slack, then
+    the raster is dilated with it by FFT convolution). A query is then one array lookup per pose.
+    """
+
+    def __init__(self, raster: ObstacleRaster, length: float, width: float, margin: float = 0.0,
+                 yaw_bins: int = 72):
+        self.raster = raster
+        self.hl = length / 2.0 + margin
+        self.hw = width / 2.0 + margin
+        self.bins = yaw_bins
+        self.bin_width = 2 * math.pi / yaw_bins
+        radius = math.hypot(self.hl, self.hw)
+        self.grow = raster.res * math.sqrt(2.0) / 2.0 + radius * math.sin(self.bin_width / 2.0)
+        self.maps: dict[int, np.ndarray] = {}
+        self._stack = np.zeros((yaw_bins, raster.ny, raster.nx), dtype=bool)   # maps by bin, once built
+        self._built = np.zeros(yaw_bins, dtype=bool)
+        self._occ = raster.occ.astype(np.float32)
+        self._spectra: dict[tuple[int, int], np.ndarray] = {}
+
+    def _convolve(self, kernel: np.ndarray, r: int) -> np.ndarray:
+        """'same'-size linear convolution of the occupancy with a (2r+1)^2 kernel, via a cached FFT."""
+        ny, nx = self._occ.shape
+        shape = (ny + 2 * r + 1, nx + 2 * r + 1)
+        spec = self._spectra.get(shape)
+        if spec is None:
+            spec = np.fft.rfft2(self._occ, s=shape)
+            self._spectra[shape] = spec
+        full = np.fft.irfft2(spec * np.fft.rfft2(kernel, s=shape), s=shape)
+        return full[r:r + ny, r:r + nx]
+
+    def _map(self, b: int) -> np.ndarray:
+        m = self.maps.get(b)
+        if m is None:
+            yaw = b * self.bin_width
+            hl, hw = self.hl + self.grow, self.hw + self.grow
+            r = int(math.ceil(math.hypot(hl, hw) / self.raster.res)) + 1
+            off = np.arange(-r, r + 1) * self.raster.res
+            gx, gy = np.meshgrid(off, off)
+            c, s = math.cos(yaw), math.sin(yaw)
+            lx = c * gx + s * gy
+            ly = -s * gx + c * gy
+            kernel = ((np.abs(lx) <= hl) & (np.abs(ly) <= hw)).astype(np.float32)
+            m = self._convolve(kernel, r) < 0.5
+            # rectangles reaching outside the map are not free
+            ext_x = abs(c) * hl + abs(s) * hw
+            ext_y = abs(s) * hl + abs(c) * hw
+            x0, y0, x1, y1 = self.raster.bounds
+            xs = x0 + (np.arange(m.shape[1]) + 0.5) * self.raster.res
+            ys = y0 + (np.arange(m.shape[0]) + 0.5) * self.raster.res
+            m &= ((xs - ext_x >= x0) & (xs + ext_x <= x1))[None, :]
+            m &= ((ys - ext_y >= y0) & (ys + ext_y <= y1))[:, None]
+            self.maps[b] = m
+            self._stack[b] = m
+            self._built[b] = True
+        return m
+
+    def free(self, poses: np.ndarray) -> np.ndarray:
+        """(N,) bool for poses (N,3)."""
+        poses = np.atleast_2d(poses)
+        rs = self.raster
+        ix = ((poses[:, 0] - rs.bounds[0]) / rs.res).astype(np.int64)
+        iy = ((poses[:, 1] - rs.bounds[1]) / rs.res).astype(np.int64)
+        b = np.rint(poses[:, 2] / self.bin_width).astype(np.int64) % self.bins
+        inside = (ix >= 0) & (ix < rs.nx) & (iy >= 0) & (iy < rs.ny) & (poses[:, 0] >= rs.bounds[0]) \
+            & (poses[:, 1] >= rs.bounds[1])
+        if not self._built[b].all():
+            for bb in np.unique(b[~self._built[b]]):
+                self._map(int(bb))
+        ix = np.where(inside, ix, 0)
+        iy = np.where(inside, iy, 0)
+        return self._stack[b, iy, ix] & inside
+
+
+def geodesic_distance(free: np.ndarray, res: float, goal_ij: tuple[int, int]) -> np.ndarray:
+    """8-connected shortest-path distance (m) from a goal cell over the ``free`` cells (inf elsewhere)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    ny, nx = free.shape
+    idx = np.arange(ny * nx).reshape(ny, nx)
+    rows, cols, w = [], [], []
+    for di, dj, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
+        a = idx[0:ny - di, max(0, -dj):nx - max(0, dj)]
+        b = idx[di:ny, max(0, dj):nx - max(0, -dj)] if dj >= 0 else idx[di:ny, 0:nx + dj]
+        fa = free[0:ny - di, max(0, -dj):nx - max(0, dj)]
+        fb = free[di:ny, max(0, dj):nx - max(0, -dj)] if dj >= 0 else free[di:ny, 0:nx + dj]
+        ok = fa & fb
+        rows.append(a[ok])
+        cols.append(b[ok])
+        w.append(np.full(int(ok.sum()), cost * res))
+    graph = csr_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(ny * nx, ny * nx))
+    gi, gj = goal_ij
+    d = dijkstra(graph, directed=False, indices=[int(gi * nx + gj)])[0]
+    return d.reshape(ny, nx)

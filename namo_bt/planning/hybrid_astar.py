@@ -1,0 +1,534 @@
+"""Hybrid A* for a tracked base that drives forward/backward and turns in place.
+
+Search states lie on a lattice anchored at the start pose: positions ``start + lattice * (i, j)`` and 16
+headings whose directions are lattice vectors ((1,0), (2,1), (1,1), (1,2), ...), so straight moves land
+exactly on lattice points and every state is reached again exactly (no bin pruning that could miss a
+narrow gap). Motion primitives: straight forward/backward by about ``step`` and in-place rotation to the
+next heading. The continuous part: an analytic rotate-straight-rotate shot to the *exact* goal pose is
+tried from nodes near the goal (and periodically from all nodes), and the found path is shortcut into
+any-angle straight segments joined by in-place rotations.
+
+An off-lattice start yaw may also drive straight along itself first (``PRE_STEP`` anchors, each the root
+of its own lattice), so a robot that cannot turn where it stands (right after a push) backs up first.
+Two passes: a coarse lattice (0.1 m, capped expansions) and, if it fails, a fine one (0.05 m) that
+threads passages only a few centimetres wider than the footprint.
+
+Heuristic: 2-D Dijkstra distance to the goal on a coarse grid of cells that can hold the footprint's
+centre (clearance >= half the footprint's short side). Before searching, the same condition on the fine
+grid (:func:`~namo_bt.planning.grid.centre_connected`) proves ``no_path`` at once for enclosed goals and
+passages narrower than the footprint.
+
+Every motion is collision-checked by sampling it at the same density that
+:meth:`~namo_bt.planning.grid.OccupancyGrid.path_free` uses, and the returned poses are exactly the checked
+samples, so the returned path always passes ``path_free``.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from namo_bt.geometry import Pose2, wrap_angle
+from namo_bt.planning.grid import MAX_ROT_STEP, OccupancyGrid, centre_connected
+
+#: Lattice heading directions (counter-clockwise from +x), 16 of them.
+DIRECTIONS = (
+    (1, 0), (2, 1), (1, 1), (1, 2), (0, 1), (-1, 2), (-1, 1), (-2, 1),
+    (-1, 0), (-2, -1), (-1, -1), (-1, -2), (0, -1), (1, -2), (1, -1), (2, -1),
+)
+HEADINGS = np.array([math.atan2(dy, dx) for dx, dy in DIRECTIONS])
+#: Spacing of straight-motion samples (m): also the output density along straight segments.
+STRAIGHT_SAMPLE = 0.1
+_EMPTY = np.zeros((0, 3))
+_EMPTY.flags.writeable = False
+#: Straight steps along an off-lattice start yaw (m) and how many of them either way.
+PRE_STEP = 0.2
+MAX_PRE_STEPS = 4
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """Tuning of one search pass."""
+
+    lattice: float = 0.1            # lattice spacing (m)
+    step: float = 0.4               # target length of a straight primitive (m)
+    heuristic_resolution: float = 0.2
+    heuristic_weight: float = 1.6   # weighted A*: > 1 trades optimality for speed; shortcutting recovers
+    rotation_cost: float = 0.1      # cost per radian of in-place rotation (m-equivalent)
+    reverse_factor: float = 1.05    # driving backwards costs slightly more (prefer forward when equal)
+    shot_every: int = 5             # try the analytic shot from every n-th expanded node ...
+    shot_radius: float = 1.5        # ... and from every node within this heuristic distance of the goal
+    max_expansions: int = 0         # > 0: give up this pass after so many expansions (next pass takes over)
+
+
+#: Fast pass; capped so that a query it cannot solve quickly falls through to the fine pass.
+COARSE = SearchConfig(max_expansions=1500)
+#: Fine lattice: threads passages only a few centimetres wider than the footprint, at any lattice heading.
+FINE = SearchConfig(lattice=0.05, step=0.15, heuristic_weight=1.3)
+
+
+@dataclass
+class SearchOutcome:
+    status: str                         # ok | no_path | timeout | invalid_start | invalid_goal
+    poses: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    expansions: int = 0
+    reason: str = ""
+
+
+class _Template:
+    """Successor motions of one heading: (di, dj, new heading, cost, n samples, anchor step) and samples
+    relative to the node position (yaw absolute), concatenated so they are checked in one call."""
+
+    __slots__ = ("succ", "samples", "starts", "ends")
+
+    def __init__(self, succ: list[tuple[int, int, int, float, int, int]], samples: np.ndarray):
+        self.succ = succ
+        counts = np.array([c[4] for c in succ])
+        self.ends = np.cumsum(counts)
+        self.starts = self.ends - counts
+        self.samples = samples
+
+
+#: Successor templates per (search config, rotation sample step); they only depend on these.
+_TEMPLATES: dict[tuple, list[_Template]] = {}
+
+
+class _Deadline(Exception):
+    pass
+
+
+class _Motion:
+    """Samples (poses after the start of the motion, end included) and cost of one primitive or shot."""
+
+    __slots__ = ("samples", "cost")
+
+    def __init__(self, samples: np.ndarray, cost: float):
+        self.samples = samples
+        self.cost = cost
+
+
+def rotation_samples(x: float, y: float, yaw0: float, delta: float, rot_step: float) -> np.ndarray:
+    """In-place rotation by signed ``delta`` sampled every <= rot_step (start excluded, end included)."""
+    if abs(delta) <= 1e-12:
+        return _EMPTY
+    n = max(1, math.ceil(abs(delta) / rot_step - 1e-9))
+    out = np.empty((n, 3))
+    out[:, 0] = x
+    out[:, 1] = y
+    out[:, 2] = np.mod(yaw0 + delta * (np.arange(1, n + 1) / n) + math.pi, 2.0 * math.pi) - math.pi
+    return out
+
+
+def straight_samples(x0: float, y0: float, x1: float, y1: float, yaw: float) -> np.ndarray:
+    """Straight drive from (x0, y0) to (x1, y1) at fixed yaw, every <= STRAIGHT_SAMPLE (end included)."""
+    d = math.hypot(x1 - x0, y1 - y0)
+    if d <= 1e-12:
+        return _EMPTY
+    n = max(1, math.ceil(d / STRAIGHT_SAMPLE - 1e-9))
+    f = np.arange(1, n + 1) / n
+    out = np.empty((n, 3))
+    out[:, 0] = x0 + (x1 - x0) * f
+    out[:, 1] = y0 + (y1 - y0) * f
+    out[:, 2] = yaw
+    return out
+
+
+class Heuristic:
+    """Coarse 2-D distance-to-goal field over cells that can hold the footprint's centre."""
+
+    def __init__(self, grid: OccupancyGrid, goal: Pose2, minor_half: float, resolution: float):
+        res = grid.resolution
+        self.f = max(1, round(resolution / res))
+        self.cell = self.f * res
+        self.xmin, self.ymin = grid.bounds[0], grid.bounds[1]
+        fine = grid.clearance_free_mask(minor_half)
+        ny, nx = fine.shape
+        cy, cx = math.ceil(ny / self.f), math.ceil(nx / self.f)
+        padded = np.zeros((cy * self.f, cx * self.f), dtype=bool)
+        padded[:ny, :nx] = fine
+        passable = padded.reshape(cy, self.f, cx, self.f).any(axis=(1, 3))
+        self.shape = (cy, cx)
+        gi, gj = self._cell(goal.x, goal.y)
+        self.dist = np.full((cy, cx), np.inf)
+        if not (0 <= gi < cy and 0 <= gj < cx):
+            return
+        passable[gi, gj] = True
+        idx = np.arange(cy * cx).reshape(cy, cx)
+        rows, cols, w = [], [], []
+        for di, dj, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
+            r0, r1 = max(0, -di), cy - max(0, di)
+            c0, c1 = max(0, -dj), cx - max(0, dj)
+            ok = passable[r0:r1, c0:c1] & passable[r0 + di:r1 + di, c0 + dj:c1 + dj]
+            rows.append(idx[r0:r1, c0:c1][ok])
+            cols.append(idx[r0 + di:r1 + di, c0 + dj:c1 + dj][ok])
+            w.append(np.full(int(ok.sum()), cost * self.cell))
+        r = np.concatenate(rows)
+        c = np.concatenate(cols)
+        ww = np.concatenate(w)
+        graph = coo_matrix((ww, (r, c)), shape=(cy * cx, cy * cx)).tocsr()
+        d = dijkstra(graph, directed=False, indices=int(idx[gi, gj]))
+        self.dist = d.reshape(cy, cx)
+        self.gx, self.gy = goal.x, goal.y
+
+    def _cell(self, x: float, y: float) -> tuple[int, int]:
+        return (math.floor((y - self.ymin) / self.cell), math.floor((x - self.xmin) / self.cell))
+
+    def __call__(self, x: float, y: float) -> float:
+        i, j = self._cell(x, y)
+        if not (0 <= i < self.shape[0] and 0 <= j < self.shape[1]):
+            return math.inf
+        d = self.dist[i, j]
+        if d == 0.0:
+            return math.hypot(x - self.gx, y - self.gy)
+        return float(d)
+
+
+def heuristic_for(grid: OccupancyGrid, goal: Pose2, minor_half: float, resolution: float) -> Heuristic:
+    """Cached :class:`Heuristic` (grids are reused across many queries to the same goal)."""
+    key = ("heuristic", round(goal.x, 6), round(goal.y, 6), round(minor_half, 6), round(resolution, 6))
+    h = grid.cache.get(key)
+    if h is None:
+        h = grid.cache[key] = Heuristic(grid, goal, minor_half, resolution)
+    return h
+
+
+class HybridAStar:
+    """One query: start -> goal for a footprint + margin on a grid, within a deadline."""
+
+    def __init__(self, grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float],
+                 margin: float, deadline: float):
+        self.grid = grid
+        self.start = start
+        self.goal = goal
+        self.footprint = footprint
+        self.margin = margin
+        self.deadline = deadline
+        shp = grid.shape_for(footprint, margin)
+        self.rot_step = min(MAX_ROT_STEP, grid.resolution / shp.corner_radius)
+        self.minor = shp.minor
+        self.expansions = 0
+
+    # --- collision helpers -------------------------------------------------------------------------
+    def free(self, samples: np.ndarray) -> bool:
+        return self.grid.all_free(samples, self.footprint, self.margin)
+
+    def check_deadline(self) -> None:
+        if time.perf_counter() > self.deadline:
+            raise _Deadline
+
+    # --- analytic shot -----------------------------------------------------------------------------
+    def connect(self, x: float, y: float, yaw: float, tx: float, ty: float, final_yaw: float | None,
+                ) -> _Motion | None:
+        """Rotate-straight(-rotate) from (x, y, yaw) to (tx, ty[, final_yaw]); None when blocked.
+
+        Drives forward or backward (whichever needs less turning first), turns the short way round and,
+        for the final turn only, the long way round when the short one is blocked.
+        """
+        d = math.hypot(tx - x, ty - y)
+        if d > 1e-9:
+            bearing = math.atan2(ty - y, tx - x)
+            options = [(wrap_angle(bearing - yaw), bearing), (wrap_angle(bearing + math.pi - yaw),
+                                                            wrap_angle(bearing + math.pi))]
+            if final_yaw is None:
+                options.sort(key=lambda o: abs(o[0]))
+            else:
+                options.sort(key=lambda o: abs(o[0]) + abs(wrap_angle(final_yaw - o[1])))
+        else:
+            d = 0.0
+            options = [(0.0, yaw)]
+        for delta, facing in options:
+            rot = rotation_samples(x, y, yaw, delta, self.rot_step)
+            line = straight_samples(x, y, tx, ty, facing) if d > 0 else np.zeros((0, 3))
+            fin_delta = wrap_angle(final_yaw - facing) if final_yaw is not None else 0.0
+            fin = rotation_samples(tx, ty, facing, fin_delta, self.rot_step)
+            head = np.concatenate([rot, line])
+            if not self.free(head):
+                continue
+            if not self.free(fin):
+                if abs(fin_delta) < 1e-9:
+                    continue
+                fin_delta -= math.copysign(2 * math.pi, fin_delta)
+                fin = rotation_samples(tx, ty, facing, fin_delta, self.rot_step)
+                if not self.free(fin):
+                    continue
+            samples = np.concatenate([head, fin])
+            if final_yaw is not None and len(samples):
+                samples[-1] = (tx, ty, final_yaw)
+            return _Motion(samples, d + (abs(delta) + abs(fin_delta)) * COARSE.rotation_cost)
+        return None
+
+    # --- search ------------------------------------------------------------------------------------
+    def _templates(self, cfg: SearchConfig) -> list[_Template]:
+        key = (cfg, self.rot_step)
+        cached = _TEMPLATES.get(key)
+        if cached is not None:
+            return cached
+        lat = cfg.lattice
+        out = []
+        for hd, (dx, dy) in enumerate(DIRECTIONS):
+            yaw = float(HEADINGS[hd])
+            succ = []
+            parts = []
+            for dh in (1, -1):
+                hh = (hd + dh) % 16
+                delta = wrap_angle(HEADINGS[hh] - yaw)
+                rot = rotation_samples(0.0, 0.0, yaw, delta, self.rot_step)
+                succ.append((0, 0, hh, abs(delta) * cfg.rotation_cost, len(rot), 0))
+                parts.append(rot)
+            m = max(1, round(cfg.step / (lat * math.hypot(dx, dy))))
+            length = m * lat * math.hypot(dx, dy)
+            for sgn in (1, -1):
+                di, dj = sgn * m * dx, sgn * m * dy
+                line = straight_samples(0.0, 0.0, di * lat, dj * lat, yaw)
+                succ.append((di, dj, hd, length * (1.0 if sgn > 0 else cfg.reverse_factor), len(line), 0))
+                parts.append(line)
+            out.append(_Template(succ, np.concatenate(parts)))
+        if len(_TEMPLATES) > 64:
+            _TEMPLATES.clear()
+        _TEMPLATES[key] = out
+        return out
+
+    def search(self, cfg: SearchConfig) -> tuple[str, list[tuple[float, float, float]], list[np.ndarray]]:
+        """Run one pass; returns (status, vertex poses, motion samples between vertices)."""
+        start, goal = self.start, self.goal
+        heur = heuristic_for(self.grid, goal, self.minor, cfg.heuristic_resolution)
+        h0 = heur(start.x, start.y)
+        if not math.isfinite(h0):
+            return "no_path", [], []
+        lat = cfg.lattice
+        templates = self._templates(cfg)
+        # nodes: parallel lists
+        nx_: list[float] = [start.x]
+        ny_: list[float] = [start.y]
+        nyaw: list[float] = [start.yaw]
+        nkey: list[tuple[int, int, int, int]] = []
+        parent: list[int] = [-1]
+        motion: list[np.ndarray | None] = [None]
+        g: list[float] = [0.0]
+        # key (anchor, i, j, heading): heading -1 = the start yaw, off the lattice headings. Such nodes
+        # ("anchors", k pre-steps of PRE_STEP along the start yaw) may also drive straight along the start
+        # yaw, so a robot that cannot turn where it stands (e.g. right after a push) backs up first;
+        # every anchor roots its own lattice.
+        h_start = _lattice_heading(start.yaw)
+        c0, s0 = math.cos(start.yaw), math.sin(start.yaw)
+        nkey.append((0, 0, 0, h_start))
+        best_g = {nkey[0]: 0.0}
+        closed: set[tuple[int, int, int, int]] = set()
+        heap = [(cfg.heuristic_weight * h0, 0, 0)]
+        counter = 1
+        pass_expansions = 0
+        while heap:
+            self.check_deadline()
+            if cfg.max_expansions and pass_expansions >= cfg.max_expansions:
+                return "capped", [], []
+            pass_expansions += 1
+            _, _, n = heapq.heappop(heap)
+            key = nkey[n]
+            if key in closed:
+                continue
+            closed.add(key)
+            self.expansions += 1
+            x, y, yaw = nx_[n], ny_[n], nyaw[n]
+            hn = heur(x, y)
+            every = cfg.shot_every if self.expansions < 200 else 10 * cfg.shot_every   # long searches: rarer
+            if hn <= cfg.shot_radius or self.expansions % every == 1:
+                shot = self.connect(x, y, yaw, goal.x, goal.y, goal.yaw)
+                if shot is not None:
+                    return "ok", *self._trace(n, nx_, ny_, nyaw, parent, motion, shot.samples)
+            an, i, j, hd = key
+            gn = g[n]
+            if hd < 0:   # start yaw between lattice headings: rotate onto the neighbouring ones
+                order = np.argsort(HEADINGS)
+                k = int(np.searchsorted(HEADINGS[order], yaw))
+                succ = []
+                parts = []
+                for hh in sorted({int(order[k % 16]), int(order[(k - 1) % 16])}):
+                    delta = wrap_angle(HEADINGS[hh] - yaw)
+                    rot = rotation_samples(0.0, 0.0, yaw, delta, self.rot_step)
+                    succ.append((0, 0, hh, abs(delta) * cfg.rotation_cost, len(rot), 0))
+                    parts.append(rot)
+                for sgn in (1, -1):   # ... or drive on along the start yaw to the next anchor
+                    if abs(an + sgn) <= MAX_PRE_STEPS:
+                        line = straight_samples(0.0, 0.0, sgn * PRE_STEP * c0, sgn * PRE_STEP * s0, yaw)
+                        succ.append((0, 0, -1, PRE_STEP * (1.0 if sgn > 0 else cfg.reverse_factor), len(line),
+                                     sgn))
+                        parts.append(line)
+                tpl = _Template(succ, np.concatenate(parts))
+            else:
+                tpl = templates[hd]
+            samples = tpl.samples + np.array([x, y, 0.0])
+            ok = np.logical_and.reduceat(self.grid.poses_free(samples, self.footprint, self.margin), tpl.starts)
+            for (di, dj, hh, cost, _cnt, dk), valid, a, b in zip(tpl.succ, ok, tpl.starts, tpl.ends, strict=True):
+                if not valid:
+                    continue
+                skey = (an + dk, i + di, j + dj, hh)
+                gs = gn + cost
+                if skey in closed or gs >= best_g.get(skey, math.inf):
+                    continue
+                ax = start.x + skey[0] * PRE_STEP * c0
+                ay = start.y + skey[0] * PRE_STEP * s0
+                sx, sy = ax + skey[1] * lat, ay + skey[2] * lat
+                hs = heur(sx, sy)
+                if not math.isfinite(hs):
+                    continue
+                best_g[skey] = gs
+                nx_.append(sx)
+                ny_.append(sy)
+                nyaw.append(float(HEADINGS[hh]) if hh >= 0 else start.yaw)
+                nkey.append(skey)
+                parent.append(n)
+                motion.append(samples[a:b])
+                g.append(gs)
+                heapq.heappush(heap, (gs + cfg.heuristic_weight * hs, counter, len(nx_) - 1))
+                counter += 1
+        return "no_path", [], []
+
+    def _trace(self, n, nx_, ny_, nyaw, parent, motion, shot_samples):
+        chain = []
+        while n >= 0:
+            chain.append(n)
+            n = parent[n]
+        chain.reverse()
+        verts = [(nx_[k], ny_[k], nyaw[k]) for k in chain]
+        motions = [motion[k] for k in chain[1:]]
+        verts.append((self.goal.x, self.goal.y, self.goal.yaw))
+        motions.append(shot_samples)
+        return verts, motions
+
+    # --- smoothing ---------------------------------------------------------------------------------
+    def shortcut(self, verts: list[tuple[float, float, float]]) -> np.ndarray | None:
+        """Any-angle shortcut of the vertex chain; None when it cannot be done (keep the raw path)."""
+        verts = _distinct_positions(verts)
+        n = len(verts)
+        cur = verts[0]
+        out = [np.array([cur])]
+        i = 0
+        while i < n - 1:
+            self.check_deadline()
+            cands = _candidates(i, n)
+            found = None
+            failed_after = n
+            for j in cands:
+                seg = self._link(cur, verts[j], j == n - 1)
+                if seg is not None:
+                    found = (j, seg)
+                    break
+                failed_after = j
+            if found is None:
+                return None
+            j, seg = found
+            # extend a little past a halving candidate
+            k = j + 1
+            while k < min(failed_after, n) and k <= j + 6:
+                seg2 = self._link(cur, verts[k], k == n - 1)
+                if seg2 is None:
+                    break
+                j, seg = k, seg2
+                k += 1
+            if len(seg.samples):
+                out.append(seg.samples)
+                cur = tuple(seg.samples[-1])
+            i = j
+        return np.concatenate(out)
+
+    def _link(self, cur, target, final: bool) -> _Motion | None:
+        return self.connect(cur[0], cur[1], cur[2], target[0], target[1], target[2] if final else None)
+
+
+def _distinct_positions(verts: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
+    """Drop in-place rotation vertices (shortcut links rotate in place anyway); keep first and last."""
+    out = [verts[0]]
+    for k in range(1, len(verts) - 1):
+        v = verts[k]
+        if abs(v[0] - out[-1][0]) > 1e-9 or abs(v[1] - out[-1][1]) > 1e-9:
+            out.append(v)
+    if abs(verts[-1][0] - out[-1][0]) > 1e-9 or abs(verts[-1][1] - out[-1][1]) > 1e-9 or len(verts) > 1:
+        out.append(verts[-1])
+    return out
+
+
+def _candidates(i: int, n: int) -> list[int]:
+    last = n - 1
+    out = [last]
+    gap = last - i
+    while gap > 1:
+        gap //= 2
+        j = i + gap
+        if j not in out:
+            out.append(j)
+    if i + 1 not in out:
+        out.append(i + 1)
+    return out
+
+
+def _lattice_heading(yaw: float) -> int:
+    diff = np.abs(np.array([wrap_angle(h - yaw) for h in HEADINGS]))
+    k = int(np.argmin(diff))
+    return k if diff[k] < 1e-9 else -1
+
+
+def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float],
+                      margin: float, time_limit: float, configs: tuple[SearchConfig, ...] = (COARSE, FINE),
+                      smooth: bool = True) -> SearchOutcome:
+    """Full query: validity checks, coarse then fine lattice search, shortcutting."""
+    t0 = time.perf_counter()
+    planner = HybridAStar(grid, start, goal, footprint, margin, t0 + time_limit)
+    if not grid.footprint_free(start, footprint, margin):
+        return SearchOutcome("invalid_start", reason=f"start pose {start.as_deg_list()} is in collision "
+                             "or out of bounds")
+    if not grid.footprint_free(goal, footprint, margin):
+        return SearchOutcome("invalid_goal", reason=f"goal pose {goal.as_deg_list()} is in collision "
+                             "or out of bounds")
+    if not centre_connected(grid, start, goal, planner.minor):
+        return SearchOutcome("no_path", reason="the goal is not reachable: no free corridor wide enough for the "
+                                               "footprint connects start and goal")
+    try:
+        direct = planner.connect(start.x, start.y, start.yaw, goal.x, goal.y, goal.yaw)
+        if direct is not None:   # rotate-drive-rotate straight to the goal: no search needed
+            poses = np.concatenate([np.array([start.as_tuple()]), direct.samples])
+            poses[-1] = goal.as_tuple()
+            return SearchOutcome("ok", poses=poses, expansions=0)
+        verts: list = []
+        motions: list = []
+        status = "no_path"
+        for cfg in configs:
+            status, verts, motions = planner.search(cfg)
+            if status == "ok":
+                break
+            if not math.isfinite(heuristic_for(grid, goal, planner.minor, cfg.heuristic_resolution)(
+                    start.x, start.y)):
+                return SearchOutcome("no_path", expansions=planner.expansions,
+                                     reason="the goal is not reachable: no free corridor wide enough for "
+                                            "the footprint connects start and goal")
+        if status == "capped":
+            return SearchOutcome("timeout", expansions=planner.expansions,
+                                 reason=f"search gave up after {planner.expansions} expansions")
+        if status != "ok":
+            return SearchOutcome("no_path", expansions=planner.expansions,
+                                 reason="search exhausted without reaching the goal")
+        raw = np.concatenate([np.array([start.as_tuple()])] + [m for m in motions if len(m)])
+        poses = raw
+        if smooth:
+            try:
+                sm = planner.shortcut(verts)
+            except _Deadline:
+                sm = None
+            if sm is not None and _length(sm) <= _length(raw) + 1e-9:
+                poses = sm
+        poses[-1] = goal.as_tuple()
+        return SearchOutcome("ok", poses=poses, expansions=planner.expansions)
+    except _Deadline:
+        return SearchOutcome("timeout", expansions=planner.expansions,
+                             reason=f"no path found within the time limit of {time_limit:g} s")
+
+
+def _length(poses: np.ndarray) -> float:
+    if len(poses) < 2:
+        return 0.0
+    return float(np.sum(np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))))

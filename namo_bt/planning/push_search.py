@@ -1,0 +1,333 @@
+"""Object push-path search in (x, y, theta) over the discrete contact modes (paper Eq. 7, Eq. 11-13).
+
+Each transition q_k -> q_k+1 is one short push of pusher travel ``step`` in one mode m = (face, anchor),
+its object motion given by the quasi-static sticking model (:func:`namo_bt.contact.sticking_motion`).
+A transition is admissible when the box at q_k+1 is collision-free and the robot base pose the mode needs
+(:func:`namo_bt.contact.contact_base_pose`) is collision-free at q_k and q_k+1; a mode change additionally
+needs the pre-contact (stand-off) poses of both modes free. The search is weighted A* on a discretised
+state lattice with cost alpha * object travel + beta per switch + gamma * estimated robot repositioning.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from namo_bt.contact import ALL_MODES, ContactMode, contact_base_pose, sticking_motion
+from namo_bt.geometry import Pose2, wrap_angle
+from namo_bt.planning.box_raster import ObstacleRaster, RectCSpace, geodesic_distance
+
+#: Box corners by the two faces they join (object frame signs).
+_CORNERS = {"front-left": (1, 1), "left-back": (-1, 1), "back-right": (-1, -1), "right-front": (1, -1)}
+_RING = ("front", "left", "back", "right")
+
+
+def _ways_round() -> dict[tuple[str, str], list[list[str]]]:
+    """For each ordered face pair, the corner sequences of the two ways round the box."""
+    names = ["front-left", "left-back", "back-right", "right-front"]   # corner k joins _RING[k], _RING[k+1]
+    ways: dict[tuple[str, str], list[list[str]]] = {}
+    for a in range(4):
+        for b in range(4):
+            if a == b:
+                continue
+            ccw = [names[(a + k) % 4] for k in range((b - a) % 4)]
+            cw = [names[(a - 1 - k) % 4] for k in range((a - b) % 4)]
+            ways[(_RING[a], _RING[b])] = [ccw, cw]
+    return ways
+
+
+_WAYS = _ways_round()
+
+#: Radius (m) around a failed switch in which the same switch is not tried again.
+BAN_RADIUS = 0.35
+
+
+@dataclass(frozen=True)
+class PushSearchParams:
+    step: float = 0.2                   # pusher travel per primitive (m)
+    standoff: float = 0.3                # pre-contact distance behind the contact pose (m)
+    pos_tol: float = 0.08                # goal tolerance (m)
+    yaw_tol: float = math.radians(8.0)   # goal tolerance (rad)
+    box_clearance: float = 0.03          # clearance kept between the box and other obstacles (m)
+    max_expansions: int = 500
+    heuristic_weight: float = 3.0
+    lattice_xy: float = 0.08
+    lattice_yaw: float = math.radians(8.0)
+    budget_per_metre: float = 120.0      # expansion budget grows with the target distance
+
+
+@dataclass
+class PushPlan:
+    """A found push path: poses q_0..q_K and one mode per step."""
+
+    poses: list[Pose2]
+    modes: list[ContactMode]
+    cost: float
+    expansions: int
+
+    @property
+    def travel(self) -> float:
+        return float(sum(a.distance_to(b) for a, b in zip(self.poses, self.poses[1:], strict=False)))
+
+    @property
+    def switches(self) -> int:
+        return sum(1 for a, b in zip(self.modes, self.modes[1:], strict=False) if a != b)
+
+
+@dataclass
+class PushSearchFailure:
+    reason: str               # "no_contact_space" | "exhausted" | "budget"
+    expansions: int
+
+
+class ModeTable:
+    """Per-mode constants for one box size: object-frame motion and contact/pre-contact base poses."""
+
+    def __init__(self, size: tuple[float, ...], step: float, standoff: float):
+        self.modes = ALL_MODES
+        self.motion = np.array([sticking_motion(size, m, step) for m in ALL_MODES])      # (M, 3)
+        origin = Pose2(0.0, 0.0, 0.0)
+        self.contact = np.array([contact_base_pose(origin, size, m).as_tuple() for m in ALL_MODES])
+        self.precontact = np.array([contact_base_pose(origin, size, m, standoff).as_tuple() for m in ALL_MODES])
+        d = self.precontact[:, None, :2] - self.precontact[None, :, :2]
+        #: straight-line distance between the pre-contact poses of two modes (independent of the box pose)
+        self.switch_distance = np.hypot(d[..., 0], d[..., 1])
+
+
+def compose_many(pose: tuple[float, float, float], local: np.ndarray) -> np.ndarray:
+    """World poses (N,3) of object-frame poses ``local`` (N,3) for an object at ``pose``."""
+    x, y, t = pose
+    c, s = math.cos(t), math.sin(t)
+    out = np.empty_like(local)
+    out[:, 0] = x + c * local[:, 0] - s * local[:, 1]
+    out[:, 1] = y + s * local[:, 0] + c * local[:, 1]
+    out[:, 2] = (t + local[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    return out
+
+
+class PushSearch:
+    """Push-path search for one box in one world (rasters of everything except the box)."""
+
+    def __init__(self, size: tuple[float, ...], raster: ObstacleRaster, robot_footprint: tuple[float, float],
+                 robot_margin: float, alpha: float, beta: float, gamma: float,
+                 params: PushSearchParams | None = None):
+        self.size = size
+        self.raster = raster
+        self.fp = robot_footprint
+        self.margin = robot_margin
+        self.alpha, self.beta, self.gamma = alpha, beta, gamma
+        self.p = params or PushSearchParams()
+        self.table = ModeTable(size, self.p.step, self.p.standoff)
+        self.robot_cs = RectCSpace(raster, robot_footprint[0], robot_footprint[1], robot_margin)
+        self.box_cs = RectCSpace(raster, size[0], size[1], self.p.box_clearance)
+        from scipy import ndimage
+
+        clear = ndimage.distance_transform_edt(~raster.occ) * raster.res
+        self.box_disc_free = clear > min(size[0], size[1]) / 2.0
+        self.robot_disc = min(robot_footprint) / 2.0 + robot_margin
+        self.robot_disc_free = clear > self.robot_disc
+        hl, hw = size[0] / 2.0, size[1] / 2.0
+        off = self.robot_disc / math.sqrt(2.0) + 0.05
+        #: object-frame waypoints the robot passes around each corner when it changes faces
+        self.corner_points = {k: (sx * (hl + off), sy * (hw + off)) for k, (sx, sy) in _CORNERS.items()}
+        self._geo: np.ndarray | None = None
+        self.max_dtheta = float(np.max(np.abs(self.table.motion[:, 2]))) or 1e-6
+        self.min_travel = float(np.min(np.hypot(self.table.motion[:, 0], self.table.motion[:, 1])))
+
+    # --- feasibility of robot configurations ---------------------------------------------------------
+    def robot_free(self, poses: np.ndarray) -> np.ndarray:
+        return self.robot_cs.free(poses)
+
+    def box_free(self, poses: np.ndarray) -> np.ndarray:
+        return self.box_cs.free(poses)
+
+    def _cell(self, x: float, y: float) -> tuple[int, int]:
+        rs = self.raster
+        return (min(max(int((y - rs.bounds[1]) / rs.res), 0), rs.ny - 1),
+                min(max(int((x - rs.bounds[0]) / rs.res), 0), rs.nx - 1))
+
+    def geodesic_to(self, goal: Pose2) -> np.ndarray:
+        """Distance field (m) for the box centre to ``goal`` around obstacles (optimistic: inscribed disc)."""
+        free = self.box_disc_free.copy()
+        gi, gj = self._cell(goal.x, goal.y)
+        free[gi, gj] = True
+        return geodesic_distance(free, self.raster.res, (gi, gj))
+
+    def admissible_modes(self, pose: Pose2) -> list[ContactMode]:
+        """Modes whose contact and pre-contact base poses are collision-free with the box at ``pose``."""
+        q = pose.as_tuple()
+        ok = self.robot_free(compose_many(q, self.table.contact)) & self.robot_free(
+            compose_many(q, self.table.precontact))
+        return [m for m, good in zip(self.table.modes, ok, strict=False) if good]
+
+    def precontact_pose(self, pose: Pose2, mode: ContactMode) -> Pose2:
+        return contact_base_pose(pose, self.size, mode, self.p.standoff)
+
+    def switch_plausible(self, q: tuple[float, float, float], face_a: str, face_b: str) -> bool:
+        """Cheap, optimistic test that the robot can walk around the box from face_a to face_b: the corner
+        waypoints on at least one way round are free for the robot's inscribed disc."""
+        if face_a == face_b:
+            return True
+        c, s = math.cos(q[2]), math.sin(q[2])
+
+        def free(corner: str) -> bool:
+            lx, ly = self.corner_points[corner]
+            i, j = self._cell(q[0] + c * lx - s * ly, q[1] + s * lx + c * ly)
+            return bool(self.robot_disc_free[i, j])
+
+        for way in _WAYS[(face_a, face_b)]:
+            if all(free(k) for k in way):
+                return True
+        return False
+
+    def approachable_modes(self, world_free: np.ndarray, robot_pose: Pose2, box_pose: Pose2) -> np.ndarray:
+        """(M,) bool: modes whose pre-contact pose lies in the robot's connected free region.
+
+        ``world_free``: free cells for the robot's inscribed disc in the world *with* the box (optimistic:
+        it only rules out faces behind walls or other boxes, the navigation check decides the rest).
+        """
+        from scipy import ndimage
+
+        labels, _ = ndimage.label(world_free)
+        ri, rj = self._cell(robot_pose.x, robot_pose.y)
+        lab = labels[ri, rj]
+        pre = compose_many(box_pose.as_tuple(), self.table.precontact)
+        out = np.zeros(len(pre), dtype=bool)
+        if lab == 0:
+            return ~out
+        for k, (x, y, _) in enumerate(pre):
+            i, j = self._cell(x, y)
+            out[k] = labels[i, j] == lab
+        return out
+
+    # --- search --------------------------------------------------------------------------------------
+    def heuristic(self, q: tuple[float, float, float], goal: Pose2) -> float:
+        d = math.hypot(goal.x - q[0], goal.y - q[1])
+        if self._geo is not None:
+            g = float(self._geo[self._cell(q[0], q[1])])
+            d = max(d, g - self.raster.res * 1.5) if math.isfinite(g) else d + 100.0
+        turn = abs(wrap_angle(goal.yaw - q[2]))
+        return self.alpha * max(d, turn / self.max_dtheta * self.min_travel)
+
+    def search(self, start: Pose2, goal: Pose2, robot_pose: Pose2 | None = None,
+               banned_switches: Sequence[tuple[float, float, str]] = (),
+               approachable: np.ndarray | None = None) -> PushPlan | PushSearchFailure:
+        """Weighted A* from ``start`` to within tolerance of ``goal``. ``approachable``: (M,) bool, modes
+        the robot can reach first (see :meth:`approachable_modes`).
+
+        ``banned_switches``: (x, y, face) — no switch to ``face`` with the box within BAN_RADIUS of (x, y)
+        (switches that the navigation check found unreachable; the search is re-run lazily without them).
+        """
+        p = self.p
+        modes = self.table.modes
+        n_modes = len(modes)
+        q0 = start.as_tuple()
+        start_ok = self.robot_free(compose_many(q0, self.table.contact)) & self.robot_free(
+            compose_many(q0, self.table.precontact))
+        if not start_ok.any():
+            return PushSearchFailure("no_contact_space", 0)
+        if approachable is not None:
+            start_ok &= approachable
+            if not start_ok.any():
+                return PushSearchFailure("not_approachable", 0)
+        self._geo = self.geodesic_to(goal)
+        budget = min(p.max_expansions, 120 + p.budget_per_metre * start.distance_to(goal))
+        si, sj = self._cell(start.x, start.y)
+        if not math.isfinite(self._geo[si, sj]):
+            return PushSearchFailure("unreachable", 0)
+        pre_local = self.table.precontact
+        approach_est = np.zeros(n_modes)
+        if robot_pose is not None:
+            pre0 = compose_many(q0, pre_local)
+            approach_est = np.hypot(pre0[:, 0] - robot_pose.x, pre0[:, 1] - robot_pose.y)
+
+        def key(q: tuple[float, float, float], m: int) -> tuple[int, int, int, int]:
+            face = -1 if m < 0 else m // 3      # states differ by face, not by anchor (fewer duplicates)
+            return (round(q[0] / p.lattice_xy), round(q[1] / p.lattice_xy), round(q[2] / p.lattice_yaw), face)
+
+        # node: (pose tuple, mode index or -1); parents stored by key
+        open_heap: list[tuple[float, float, int, tuple, int]] = []
+        counter = 0
+        best_g: dict[tuple, float] = {}
+        parent: dict[tuple, tuple | None] = {}
+        state: dict[tuple, tuple[tuple[float, float, float], int]] = {}
+        k0 = key(q0, -1)
+        best_g[k0] = 0.0
+        parent[k0] = None
+        state[k0] = (q0, -1)
+        heapq.heappush(open_heap, (p.heuristic_weight * self.heuristic(q0, goal), 0.0, counter, k0, -1))
+        closed: set = set()
+        expansions = 0
+        while open_heap:
+            _, g, _, k, _ = heapq.heappop(open_heap)
+            if k in closed:
+                continue
+            closed.add(k)
+            q, m_prev = state[k]
+            if (math.hypot(goal.x - q[0], goal.y - q[1]) <= p.pos_tol
+                    and abs(wrap_angle(goal.yaw - q[2])) <= p.yaw_tol and m_prev >= 0):
+                return self._reconstruct(k, parent, state, g, expansions)
+            expansions += 1
+            if expansions > budget:
+                return PushSearchFailure("budget", expansions)
+            nxt = compose_many(q, self.table.motion)                       # (M,3) object poses
+            ok = self.box_free(nxt)
+            if m_prev < 0:
+                ok &= start_ok & self.robot_free(compose_many_rows(nxt, self.table.contact))
+            else:
+                # switching needs the new mode's contact and pre-contact poses free at q
+                rob = self.robot_free(np.vstack([compose_many_rows(nxt, self.table.contact),
+                                                 compose_many(q, self.table.contact), compose_many(q, pre_local)]))
+                same = np.arange(n_modes) == m_prev
+                ok &= rob[:n_modes] & (same | (rob[n_modes:2 * n_modes] & rob[2 * n_modes:]))
+            if not ok.any():
+                continue
+            step_len = np.hypot(nxt[:, 0] - q[0], nxt[:, 1] - q[1])
+            for mi in np.flatnonzero(ok):
+                cost = self.alpha * step_len[mi]
+                if m_prev < 0:
+                    cost += self.gamma * approach_est[mi]
+                elif mi != m_prev:
+                    if banned_switches and any(
+                            f == modes[mi].face and math.hypot(q[0] - bx, q[1] - by) < BAN_RADIUS
+                            for bx, by, f in banned_switches):
+                        continue
+                    if not self.switch_plausible(q, modes[m_prev].face, modes[mi].face):
+                        continue
+                    cost += self.beta + self.gamma * 1.3 * self.table.switch_distance[m_prev, mi]
+                qn = (float(nxt[mi, 0]), float(nxt[mi, 1]), float(nxt[mi, 2]))
+                kn = key(qn, int(mi))
+                gn = g + cost
+                if kn in closed or gn >= best_g.get(kn, math.inf):
+                    continue
+                best_g[kn] = gn
+                parent[kn] = k
+                state[kn] = (qn, int(mi))
+                counter += 1
+                heapq.heappush(open_heap, (gn + p.heuristic_weight * self.heuristic(qn, goal), gn, counter, kn,
+                                           int(mi)))
+        return PushSearchFailure("exhausted", expansions)
+
+    def _reconstruct(self, k: tuple, parent: dict, state: dict, g: float, expansions: int) -> PushPlan:
+        chain = []
+        while k is not None:
+            chain.append(state[k])
+            k = parent[k]
+        chain.reverse()
+        poses = [Pose2(*q) for q, _ in chain]
+        modes = [self.table.modes[m] for _, m in chain[1:]]
+        return PushPlan(poses, modes, g, expansions)
+
+
+def compose_many_rows(poses: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """Row-wise composition: world pose of local[i] for an object at poses[i] (both (N,3))."""
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    out = np.empty_like(poses)
+    out[:, 0] = poses[:, 0] + c * local[:, 0] - s * local[:, 1]
+    out[:, 1] = poses[:, 1] + s * local[:, 0] + c * local[:, 1]
+    out[:, 2] = (poses[:, 2] + local[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    return out

@@ -1,0 +1,435 @@
+"""Manipulation-feasible obstacle relocation (paper Sec. III-B-2, Eq. 6-9).
+
+For a key blocker, candidate targets are sampled in progressively expanded rings around the box (near
+first, several yaws). Each candidate goes through, cheapest check first:
+
+1. placement: inside the bounds, clear of fixed obstacles and other movables, outside the protected route
+   corridor (``protect``);
+2. object push path (Eq. 7) by :mod:`namo_bt.planning.push_search`, whose transitions already require the
+   robot base pose of every mode (``contact_base_pose``) to be collision-free (first line of Eq. 9);
+3. Phi_nav (Eq. 8): from the robot pose after the push to ``next_goal`` in the updated world;
+4. Phi_man contact switches (second line of Eq. 9): navigation from the robot's approach pose to the first
+   pre-contact pose, and at every mode change around the box (box at that pose) — a navigation query.
+
+Feasible candidates are ranked by J_man = alpha L_o + beta N_sw + gamma L_r (Eq. 9), L_r = approach +
+repositioning path length. Every rejected candidate is recorded with the obstacles responsible so the
+dependency expansion (Eq. 10) can reason about it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from shapely.geometry import Polygon
+
+from namo_bt.contact import ContactMode, contact_base_pose, inward_normal, select_face
+from namo_bt.geometry import Pose2, footprint_polygon, wrap_angle
+from namo_bt.planning.blockers import sweep_corridor
+from namo_bt.planning.box_raster import ObstacleRaster, path_length
+from namo_bt.planning.push_search import (
+    PushPlan,
+    PushSearch,
+    PushSearchFailure,
+    PushSearchParams,
+    compose_many,
+)
+from namo_bt.planning.world_nav import NavContext
+from namo_bt.scene import OVERLAP_TOLERANCE, Scene
+
+REJECTION_KINDS = ("out_of_bounds", "placement_occupied", "in_route_corridor", "push_path_blocked",
+                   "approach_blocked", "switch_unreachable", "no_downstream_path")
+
+
+@dataclass(frozen=True)
+class RelocationParams:
+    ring_radii: tuple[float, ...] = (0.5, 0.8, 1.1, 1.5, 2.0, 2.6, 3.2)
+    ring_spacing: float = 0.35                      # arc distance between candidates on a ring (m)
+    yaw_offsets_deg: tuple[float, ...] = (0.0, 25.0, -25.0)
+    max_searches_per_ring: int = 5                 # push searches per ring (best lower bounds first)
+    max_verified: int = 3                           # feasible candidates collected before ranking
+    extra_rings: int = 1                            # rings examined after the first feasible one
+    placement_clearance: float = 0.05               # clearance around a placed box (m)
+    push: PushSearchParams = field(default_factory=PushSearchParams)
+    nav_time_limit: float = 1.5                     # per sub-query (approach, switch, downstream)
+    switch_retries: int = 1                         # lazy re-searches after an unreachable contact switch
+
+
+@dataclass(frozen=True)
+class RejectedCandidate:
+    """Why one candidate target failed, and which obstacles are responsible (for Eq. 10)."""
+
+    target: Pose2
+    kind: str
+    culprits: tuple[str, ...] = ()
+    detail: str = ""
+
+
+@dataclass
+class Relocation:
+    """A verified relocation of one box: push path, modes, costs, and the robot's part in it."""
+
+    obstacle: str
+    start: Pose2
+    target: Pose2
+    push_path: list[Pose2]                  # object poses q_0 .. q_K
+    modes: list[ContactMode]                # one per push step (len(push_path) - 1)
+    switches: int
+    L_o: float
+    L_r: float
+    J_man: float
+    approach_pose: Pose2                    # pre-contact pose the robot drives to first
+    robot_after: Pose2                      # robot pose after the last push (retreated): q_r^+
+    contact_poses: list[Pose2] = field(default_factory=list)       # base pose at the start of each segment
+    segments: list[tuple[int, int, ContactMode]] = field(default_factory=list)  # (first step, end step, mode)
+    approach_path: list[Pose2] = field(default_factory=list)
+    reposition_paths: list[list[Pose2]] = field(default_factory=list)
+    downstream_path: list[Pose2] = field(default_factory=list)
+
+    def to_json(self) -> dict:
+        return {
+            "obstacle": self.obstacle,
+            "from": self.start.as_deg_list(),
+            "target": self.target.as_deg_list(),
+            "push_path": [p.as_deg_list() for p in self.push_path],
+            "modes": [m.as_list() for m in self.modes],
+            "switches": self.switches,
+            "L_o": round(self.L_o, 4),
+            "L_r": round(self.L_r, 4),
+            "J_man": round(self.J_man, 4),
+        }
+
+
+@dataclass
+class RelocationResult:
+    relocation: Relocation | None
+    rejected: list[RejectedCandidate] = field(default_factory=list)
+    candidates_tried: int = 0
+    alternatives: list[Relocation] = field(default_factory=list)   # all verified ones, cheapest first
+
+    @property
+    def ok(self) -> bool:
+        return self.relocation is not None
+
+
+# ======================================================================================================
+
+def candidate_targets(box_pose: Pose2, params: RelocationParams) -> list[list[Pose2]]:
+    """Candidate targets grouped by ring (near first); several yaws per position."""
+    rings = []
+    for r in params.ring_radii:
+        n = max(8, int(math.ceil(2 * math.pi * r / params.ring_spacing)))
+        ring = []
+        for j in range(n):
+            phi = box_pose.yaw + 2 * math.pi * j / n
+            for dyaw in params.yaw_offsets_deg:
+                ring.append(Pose2(box_pose.x + r * math.cos(phi), box_pose.y + r * math.sin(phi),
+                                  wrap_angle(box_pose.yaw + math.radians(dyaw))))
+        rings.append(ring)
+    return rings
+
+
+def segments_of(modes: Sequence[ContactMode]) -> list[tuple[int, int, ContactMode]]:
+    """Maximal runs of equal modes: (first step index, end step index (exclusive), mode)."""
+    segs: list[tuple[int, int, ContactMode]] = []
+    for i, m in enumerate(modes):
+        if segs and segs[-1][2] == m:
+            segs[-1] = (segs[-1][0], i + 1, m)
+        else:
+            segs.append((i, i + 1, m))
+    return segs
+
+
+class _Planner:
+    """State shared by the candidate evaluations of one plan_relocation call."""
+
+    def __init__(self, world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal: Pose2,
+                 protect: Polygon | None, ignore: Sequence[str], params: RelocationParams, nav: NavContext):
+        self.world = world
+        self.oid = obstacle_id
+        self.box = world.movable_by_id(obstacle_id)
+        self.robot_pose = robot_pose
+        self.next_goal = next_goal
+        self.protect = protect
+        self.ignore = tuple(i for i in ignore if i != obstacle_id)
+        self.params = params
+        self.nav = nav
+        self.others = [m for m in world.movable if m.id != obstacle_id]
+        self.bounds_poly = world.bounds_polygon
+        polys = [f.polygon for f in world.fixed] + [m.polygon for m in self.others]
+        raster = ObstacleRaster(world.bounds, polys, resolution=0.05)
+        pl = world.planner
+        self.search = PushSearch(self.box.size, raster, world.robot.footprint, pl.safety_margin,
+                                 pl.alpha, pl.beta, pl.gamma, params.push)
+        full = ObstacleRaster(world.bounds, polys + [self.box.polygon], resolution=0.05)
+        from scipy import ndimage
+
+        disc = min(world.robot.footprint) / 2.0 + pl.safety_margin
+        free = ndimage.distance_transform_edt(~full.occ) * full.res > disc
+        self.approachable = self.search.approachable_modes(free, robot_pose, self.box.pose)
+        self._separation: tuple[str, ...] | None = None
+
+    def pushable_towards(self, target: Pose2) -> bool:
+        """Whether a face the robot can reach first pushes the box roughly towards ``target`` (targets that
+        need a switch before the first useful push are tried last)."""
+        e = np.array(self.box.pose.to_local(target.x, target.y))
+        norm = float(np.linalg.norm(e))
+        if norm < 1e-9:
+            return True
+        for k, mode in enumerate(self.search.table.modes):
+            if self.approachable[k] and float(inward_normal(mode.face) @ e) > 0.3 * norm:
+                return True
+        return False
+
+    def separation_culprits(self) -> tuple[str, ...]:
+        """Movables that cut the robot off from the box's usable faces: each one whose removal alone
+        reconnects them (else all of them if removing every movable does; else the nearby fixed ones)."""
+        if self._separation is not None:
+            return self._separation
+        from scipy import ndimage
+
+        fixed_polys = [f.polygon for f in self.world.fixed]
+        disc = min(self.world.robot.footprint) / 2.0 + self.world.planner.safety_margin
+        q0 = self.box.pose.as_tuple()
+        tab = self.search.table
+        usable = self.search.robot_free(compose_many(q0, tab.contact)) & self.search.robot_free(
+            compose_many(q0, tab.precontact))
+
+        def reaches(without: set[str]) -> bool:
+            polys = fixed_polys + [m.polygon for m in self.others if m.id not in without] + [self.box.polygon]
+            occ = ObstacleRaster(self.world.bounds, polys, resolution=0.05).occ
+            free = ndimage.distance_transform_edt(~occ) * 0.05 > disc
+            return bool((self.search.approachable_modes(free, self.robot_pose, self.box.pose) & usable).any())
+
+        single = tuple(m.id for m in self.others if reaches({m.id}))
+        if single:
+            self._separation = single
+        elif self.others and reaches({m.id for m in self.others}):
+            self._separation = tuple(m.id for m in self.others)
+        else:
+            self._separation = self.contact_space_culprits()
+        return self._separation
+
+    # --- culprit helpers -------------------------------------------------------------------------------
+    def movables_hit(self, region: Polygon, skip_self: bool = True) -> tuple[str, ...]:
+        return tuple(m.id for m in self.others if m.polygon.intersection(region).area > OVERLAP_TOLERANCE) \
+            if skip_self else tuple(m.id for m in self.world.movable if m.polygon.intersects(region))
+
+    def fixed_hit(self, region: Polygon) -> tuple[str, ...]:
+        return tuple(f.id for f in self.world.fixed if f.polygon.intersection(region).area > OVERLAP_TOLERANCE)
+
+    def robot_region(self, pose: Pose2, grow: float = 0.0) -> Polygon:
+        return footprint_polygon(pose, self.world.robot.footprint, self.world.planner.safety_margin + grow)
+
+    # --- stage 1: placement ----------------------------------------------------------------------------
+    def check_placement(self, target: Pose2) -> RejectedCandidate | None:
+        poly = self.box.polygon_at(target)
+        if not self.bounds_poly.contains(poly):
+            return RejectedCandidate(target, "out_of_bounds", (), "box would leave the map")
+        grown = poly.buffer(self.params.placement_clearance, join_style="mitre")
+        fixed = self.fixed_hit(grown)
+        mov = self.movables_hit(grown)
+        if fixed or mov:
+            return RejectedCandidate(target, "placement_occupied", mov + fixed,
+                                     f"target overlaps {', '.join(mov + fixed)}")
+        if self.protect is not None and poly.intersection(self.protect).area > OVERLAP_TOLERANCE:
+            return RejectedCandidate(target, "in_route_corridor", (), "target still blocks the route corridor")
+        return None
+
+    # --- stage 2: push path ----------------------------------------------------------------------------
+    def push_culprits(self, target: Pose2) -> tuple[str, ...]:
+        """Obstacles in the straight-push sweep of the box and the pushing space behind it."""
+        start = self.box.pose
+        sweep = self.box.polygon_at(start).union(self.box.polygon_at(target)).convex_hull
+        face = _face_towards(start, target)
+        for q in (start, target):
+            for anchor in ("C",):
+                sweep = sweep.union(self.robot_region(contact_base_pose(q, self.box.size, ContactMode(face, anchor),
+                                                                        self.params.push.standoff)))
+        return self.movables_hit(sweep) + self.fixed_hit(sweep)
+
+    # --- full evaluation -------------------------------------------------------------------------------
+    def evaluate(self, target: Pose2) -> Relocation | RejectedCandidate:
+        bad = self.check_placement(target)
+        if bad is not None:
+            return bad
+        if not self.search.admissible_modes(target):
+            region = Polygon()
+            for m in self.search.table.modes:
+                region = region.union(self.robot_region(contact_base_pose(target, self.box.size, m)))
+            return RejectedCandidate(target, "approach_blocked", self.movables_hit(region) + self.fixed_hit(region),
+                                     "no contact mode has room for the robot at the target")
+        banned: list[tuple[float, float, str]] = []
+        out: Relocation | RejectedCandidate | None = None
+        for _ in range(1 + self.params.switch_retries):
+            found = self.search.search(self.box.pose, target, self.robot_pose, banned, self.approachable)
+            if isinstance(found, PushSearchFailure):
+                if out is not None:
+                    return out
+                if found.reason == "not_approachable":
+                    return RejectedCandidate(target, "approach_blocked", self.separation_culprits(),
+                                             "the robot cannot reach any usable face of the box")
+                if found.reason == "no_contact_space":
+                    culprits = self.contact_space_culprits()
+                    return RejectedCandidate(target, "approach_blocked", culprits,
+                                             "no contact mode has room for the robot")
+                return RejectedCandidate(target, "push_path_blocked", self.push_culprits(target),
+                                         f"no push path ({found.reason}, {found.expansions} expansions)")
+            out = self.verify(target, found)
+            if isinstance(out, Relocation) or out.kind != "switch_unreachable" or self._failed_switch is None:
+                return out
+            banned.append(self._failed_switch)
+        return out
+
+    def contact_space_culprits(self) -> tuple[str, ...]:
+        region = Polygon()
+        for m in self.search.table.modes:
+            region = region.union(self.robot_region(contact_base_pose(self.box.pose, self.box.size, m)))
+        return self.movables_hit(region) + self.fixed_hit(region)
+
+    def verify(self, target: Pose2, plan: PushPlan) -> Relocation | RejectedCandidate:
+        self._failed_switch: tuple[float, float, str] | None = None
+        final = plan.poses[-1]
+        world_after = self.world.with_movable_pose(self.oid, final)
+        # exact check of the object path against the world (the raster is conservative, this is exact)
+        for q in plan.poses[1:]:
+            poly = self.box.polygon_at(q)
+            if not self.bounds_poly.contains(poly) or self.fixed_hit(poly) or self.movables_hit(poly):
+                return RejectedCandidate(target, "push_path_blocked", self.movables_hit(poly) + self.fixed_hit(poly),
+                                         "object path collides")
+        if self.protect is not None and self.box.polygon_at(final).intersection(self.protect).area > OVERLAP_TOLERANCE:
+            return RejectedCandidate(target, "in_route_corridor", (), "reached pose still blocks the route corridor")
+        segs = segments_of(plan.modes)
+        size = self.box.size
+        standoff = self.params.push.standoff
+        tl = self.params.nav_time_limit
+        # Phi_nav (Eq. 8): downstream navigation in the updated world
+        robot_after = contact_base_pose(final, size, segs[-1][2], standoff)
+        down_world = world_after.without_movables(self.ignore) if self.ignore else world_after
+        down = self.nav.plan(down_world, robot_after, self.next_goal, time_limit=tl)
+        if not down.ok:
+            return RejectedCandidate(target, "no_downstream_path", self.downstream_culprits(down_world, robot_after),
+                                     f"no path from the post-push pose to the next goal ({down.status})")
+        # Phi_man: approach and every contact switch are navigable around the box
+        approach_pose = contact_base_pose(plan.poses[0], size, segs[0][2], standoff)
+        appr = self.nav.plan(self.world, self.robot_pose, approach_pose, time_limit=tl)
+        if not appr.ok:
+            region = self.robot_region(approach_pose, grow=0.5)
+            return RejectedCandidate(target, "approach_blocked", self.movables_hit(region) + self.fixed_hit(region),
+                                     f"robot cannot reach the first contact ({appr.status})")
+        repositions = []
+        for (_, _end_a, mode_a), (start_b, _, mode_b) in zip(segs, segs[1:], strict=False):
+            q = plan.poses[start_b]
+            world_q = self.world.with_movable_pose(self.oid, q)
+            a = contact_base_pose(q, size, mode_a, standoff)
+            b = contact_base_pose(q, size, mode_b, standoff)
+            sw = self.nav.plan(world_q, a, b, time_limit=tl)
+            if not sw.ok:
+                self._failed_switch = (q.x, q.y, mode_b.face)
+                region = self.robot_region(b, grow=0.5).union(self.robot_region(a, grow=0.5))
+                return RejectedCandidate(target, "switch_unreachable",
+                                         self.movables_hit(region) + self.fixed_hit(region),
+                                         f"switch {mode_a} -> {mode_b} not navigable ({sw.status})")
+            repositions.append(list(sw.path))
+        L_o = plan.travel
+        L_r = appr.length + sum(path_length(p) for p in repositions)
+        pl = self.world.planner
+        n_sw = len(segs) - 1
+        j_man = pl.alpha * L_o + pl.beta * n_sw + pl.gamma * L_r
+        return Relocation(
+            obstacle=self.oid, start=plan.poses[0], target=final, push_path=list(plan.poses), modes=list(plan.modes),
+            switches=n_sw, L_o=L_o, L_r=L_r, J_man=j_man, approach_pose=approach_pose, robot_after=robot_after,
+            contact_poses=[contact_base_pose(plan.poses[s], size, m) for s, _, m in segs], segments=segs,
+            approach_path=list(appr.path), reposition_paths=repositions, downstream_path=list(down.path),
+        )
+
+    def downstream_culprits(self, down_world: Scene, robot_after: Pose2) -> tuple[str, ...]:
+        """Movables on the way when the downstream query fails: replan with the other movables removed and
+        name those on that path; if it still fails, the relocated box itself is responsible."""
+        others = [m.id for m in down_world.movable if m.id != self.oid]
+        if not others:
+            return (self.oid,)
+        bare = down_world.without_movables(others)
+        res = self.nav.plan(bare, robot_after, self.next_goal, time_limit=self.params.nav_time_limit)
+        if not res.ok:
+            return (self.oid,)
+        corridor = sweep_corridor(res.path, self.world.robot.footprint, self.world.planner.safety_margin)
+        hit = tuple(m.id for m in down_world.movable if m.id != self.oid
+                    and m.polygon.intersection(corridor).area > OVERLAP_TOLERANCE)
+        return hit or (self.oid,)
+
+
+def _face_towards(pose: Pose2, target: Pose2) -> str:
+    return select_face(pose, target)
+
+
+def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal: Pose2, *,
+                    protect: Polygon | None = None, ignore: Sequence[str] = (),
+                    params: RelocationParams | None = None, nav: NavContext | None = None,
+                    planner: str = "hybrid-astar", seed: int = 0, exclude_targets: Sequence[Pose2] = (),
+                    progress: Callable[[str], None] | None = None) -> RelocationResult:
+    """Find the cheapest verified relocation of ``obstacle_id`` (Eq. 6-9).
+
+    ``robot_pose``: where the robot starts (its approach is part of L_r). ``next_goal``: pose the robot must
+    reach afterwards (Phi_nav). ``protect``: region (route corridor) the box must not end in. ``ignore``:
+    movables left out of the downstream check (later blockers that will be moved anyway).
+    ``exclude_targets``: targets already tried by a caller that backtracks.
+    """
+    params = params or RelocationParams()
+    nav = nav or NavContext(planner=planner, seed=seed)
+    pl = _Planner(world, obstacle_id, robot_pose, next_goal, protect, ignore, params, nav)
+    rejected: list[RejectedCandidate] = []
+    feasible: list[Relocation] = []
+    tried = 0
+    first_ok_ring = None
+    for ring_index, ring in enumerate(candidate_targets(pl.box.pose, params)):
+        if first_ok_ring is not None and ring_index > first_ok_ring + params.extra_rings:
+            break
+        placeable = []
+        for t in ring:
+            if any(t.distance_to(e) < 0.15 and abs(wrap_angle(t.yaw - e.yaw)) < 0.2 for e in exclude_targets):
+                continue
+            bad = pl.check_placement(t)
+            if bad is not None:
+                rejected.append(bad)
+            else:
+                placeable.append(t)
+        placeable.sort(key=lambda t: (not pl.pushable_towards(t), pl.search.heuristic(pl.box.pose.as_tuple(), t)))
+        for t in placeable[: params.max_searches_per_ring]:
+            tried += 1
+            out = pl.evaluate(t)
+            if isinstance(out, RejectedCandidate):
+                rejected.append(out)
+                continue
+            feasible.append(out)
+            if first_ok_ring is None:
+                first_ok_ring = ring_index
+            if len(feasible) >= params.max_verified:
+                break
+        if progress:
+            progress(f"relocate {obstacle_id}: ring {ring_index + 1} ({params.ring_radii[ring_index]:.1f} m): "
+                     f"{len(feasible)} feasible, {len(rejected)} rejected")
+        if len(feasible) >= params.max_verified:
+            break
+    feasible.sort(key=lambda r: r.J_man)
+    return RelocationResult(feasible[0] if feasible else None, rejected, tried, feasible)
+
+
+def admissible_modes(world: Scene, obstacle_id: str, pose: Pose2 | None = None) -> list[ContactMode]:
+    """Contact modes whose robot contact and pre-contact base poses are collision-free (box at ``pose``)."""
+    box = world.movable_by_id(obstacle_id)
+    pl = _Planner(world, obstacle_id, world.robot.start, world.robot.goal, None, (), RelocationParams(),
+                  NavContext())
+    return pl.search.admissible_modes(pose or box.pose)
+
+
+def evaluate_target(world: Scene, obstacle_id: str, robot_pose: Pose2, target: Pose2, next_goal: Pose2, *,
+                    protect: Polygon | None = None, ignore: Sequence[str] = (),
+                    params: RelocationParams | None = None, nav: NavContext | None = None
+                    ) -> Relocation | RejectedCandidate:
+    """Run every check of :func:`plan_relocation` on one candidate target."""
+    pl = _Planner(world, obstacle_id, robot_pose, next_goal, protect, ignore, params or RelocationParams(),
+                  nav or NavContext())
+    return pl.evaluate(target)

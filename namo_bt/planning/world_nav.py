@@ -1,0 +1,132 @@
+"""Navigation queries in scene variants, as the NAMO layer needs them (thin layer over the nav planner).
+
+The NAMO planner asks many questions of the form "can the robot drive from A to B in this world?", where
+the world is the scene with some boxes moved, removed or with extra forbidden regions. :class:`NavContext`
+holds the planner options, builds one occupancy grid per distinct world (cached) and counts the queries.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from shapely.geometry import Polygon
+
+from namo_bt.geometry import Pose2
+from namo_bt.planning.grid import OccupancyGrid
+from namo_bt.planning.navigation import NavResult, plan_path
+from namo_bt.scene import Scene
+
+
+@dataclass
+class NavContext:
+    """Planner options plus a grid cache; ``queries`` counts navigation queries for progress/benchmarks."""
+
+    planner: str = "hybrid-astar"
+    seed: int = 0
+    time_limit: float = 2.0
+    resolution: float = 0.05
+    queries: int = 0
+    _grids: dict = field(default_factory=dict, repr=False)
+    _fixed: dict = field(default_factory=dict, repr=False)
+    pruned: int = 0
+    _labels: dict = field(default_factory=dict, repr=False)
+    _results: dict = field(default_factory=dict, repr=False)   # identical queries are answered once
+
+    def maybe_connected(self, grid: OccupancyGrid, start: Pose2, goal: Pose2, radius: float) -> bool:
+        """False only when no path can exist: start and goal are not connected even for the footprint's
+        inscribed disc (a necessary condition, sound up to one cell of rounding)."""
+        key = (id(grid), round(radius, 4))
+        entry = self._labels.get(key)
+        if entry is None or entry[0] is not grid:
+            from scipy import ndimage
+
+            free = grid.distance >= radius - grid.resolution * 0.7072   # cell-centre rounding
+            labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=bool))
+            entry = (grid, labels)
+            if len(self._labels) > 256:
+                self._labels.clear()
+            self._labels[key] = entry
+        labels = entry[1]
+        (si, gi), (sj, gj) = grid.cell_index([start.x, goal.x], [start.y, goal.y])
+        h, w = labels.shape
+        if not (0 <= si < h and 0 <= gi < h and 0 <= sj < w and 0 <= gj < w):
+            return True
+        a, b = labels[si, sj], labels[gi, gj]
+        return not (a and b and a != b)
+
+    def grid(self, world: Scene, extra_polygons: Sequence[Polygon] = (), tag: object = None,
+             allowed: Polygon | None = None) -> OccupancyGrid:
+        """Occupancy grid of ``world`` (all its movables) plus ``extra_polygons``; ``tag`` names the extras
+        for caching (pass a stable hashable value when extras are given)."""
+        key = (id(world.fixed), tuple(world.bounds), world_key(world),
+               tag if (extra_polygons or allowed is not None) else None)
+        g = self._grids.get(key)
+        if g is None:
+            if len(self._grids) > 256:
+                self._grids.clear()
+            entry = self._fixed.get(id(world.fixed))
+            if entry is None or entry[0] is not world.fixed or entry[1].bounds != tuple(world.bounds):
+                entry = (world.fixed, OccupancyGrid.from_scene(world, resolution=self.resolution,
+                                                               include_movable=False))
+                self._fixed[id(world.fixed)] = entry
+            base = entry[1]
+            g = base.with_polygons([m.polygon for m in world.movable])
+            if extra_polygons or allowed is not None:
+                g = OccupancyGrid(g.bounds, g.resolution, g.occupied | forbidden_mask(g, extra_polygons, allowed))
+            self._grids[key] = g
+        return g
+
+    def plan(self, world: Scene, start: Pose2, goal: Pose2, *, extra_polygons: Sequence[Polygon] = (),
+             allowed: Polygon | None = None,
+             tag: object = None, time_limit: float | None = None) -> NavResult:
+        """A navigation query for the scene's robot footprint and safety margin."""
+        grid = self.grid(world, extra_polygons, tag, allowed)
+        limit = self.time_limit if time_limit is None else time_limit
+        rkey = (id(grid), _pose_key(start), _pose_key(goal), limit)
+        cached = self._results.get(rkey)
+        if cached is not None and cached[0] is grid:
+            return cached[1]
+        result = self._query(grid, world, start, goal, limit)
+        if len(self._results) > 4096:
+            self._results.clear()
+        self._results[rkey] = (grid, result)
+        return result
+
+    def _query(self, grid: OccupancyGrid, world: Scene, start: Pose2, goal: Pose2, limit: float) -> NavResult:
+        self.queries += 1
+        if not self.maybe_connected(grid, start, goal, min(world.robot.footprint) / 2.0 + world.planner.safety_margin):
+            self.pruned += 1
+            return NavResult("no_path", planner=self.planner,
+                             reason="start and goal lie in different free regions (inscribed-disc check)")
+        return plan_path(grid, start, goal, world.robot.footprint, world.planner.safety_margin,
+                         planner=self.planner, time_limit=limit, seed=self.seed)
+
+
+def forbidden_mask(grid: OccupancyGrid, polygons: Sequence[Polygon], allowed: Polygon | None) -> np.ndarray:
+    """Cells touched by ``polygons`` or not inside ``allowed`` (vectorised point tests on cell centres,
+    polygons grown by half a cell diagonal so every overlapped cell is caught)."""
+    import shapely
+
+    ny, nx = grid.occupied.shape
+    res = grid.resolution
+    xs = grid.bounds[0] + (np.arange(nx) + 0.5) * res
+    ys = grid.bounds[1] + (np.arange(ny) + 0.5) * res
+    gx, gy = np.meshgrid(xs, ys)
+    mask = np.zeros((ny, nx), dtype=bool)
+    grow = res * 0.7072
+    for poly in polygons:
+        mask |= shapely.contains_xy(poly.buffer(grow), gx, gy)
+    if allowed is not None:
+        mask |= ~shapely.contains_xy(allowed, gx, gy)
+    return mask
+
+
+def _pose_key(p: Pose2) -> tuple[float, float, float]:
+    return (round(p.x, 4), round(p.y, 4), round(p.yaw, 4))
+
+
+def world_key(world: Scene) -> tuple:
+    """Hashable identity of a world variant: which boxes are where (fixed obstacles never change)."""
+    return tuple((m.id, round(m.pose.x, 4), round(m.pose.y, 4), round(m.pose.yaw, 4)) for m in world.movable)

@@ -1,0 +1,117 @@
+"""Manipulation-feasible relocation (Eq. 6-9): contact-mode admissibility, rejection records with culprits,
+verified push paths and the J_man cost."""
+
+from __future__ import annotations
+
+from shapely.geometry import box as shapely_box
+
+from namo_bt.contact import ContactMode
+from namo_bt.geometry import Pose2, footprint_polygon
+from namo_bt.planning.relocation import (
+    RejectedCandidate,
+    Relocation,
+    RelocationParams,
+    admissible_modes,
+    candidate_targets,
+    evaluate_target,
+    plan_relocation,
+)
+from namo_bt.planning.world_nav import NavContext
+from namo_bt.scene import scene_from_dict
+
+BOX = [0.8, 0.6, 0.5]
+
+
+def scene(fixed=(), movable=(), start=(1.0, 3.0, 0), goal=(9.0, 3.0, 0), bounds=(0, 0, 10, 6)):
+    return scene_from_dict({
+        "name": "t", "bounds": list(bounds),
+        "robot": {"footprint": [0.9, 0.6], "start": list(start), "goal": list(goal)},
+        "fixed": list(fixed), "movable": list(movable),
+    })
+
+
+def test_box_against_a_wall_cannot_be_pushed_from_the_wall_side():
+    # the box's -x face (back) touches the wall at x = 3.0: no robot can stand there
+    world = scene(fixed=[{"id": "wall", "center": [2.9, 3.0], "size": [0.2, 6.0]}],
+                  movable=[{"id": "o1", "center": [3.4, 3.0], "size": BOX}], start=(6.0, 3.0, 180))
+    faces = {m.face for m in admissible_modes(world, "o1")}
+    assert "back" not in faces
+    assert {"front", "left", "right"} <= faces
+    # a target straight away from the wall (+x) needs the back face: rejected, the wall is named
+    out = evaluate_target(world, "o1", world.robot.start, Pose2(4.6, 3.0, 0.0), Pose2(9.0, 1.0, 0.0))
+    assert isinstance(out, RejectedCandidate)
+    assert out.kind in ("push_path_blocked", "approach_blocked")
+    assert "wall" in out.culprits
+
+
+def test_target_whose_approach_space_is_occupied_names_the_culprit():
+    # o1 in a 1.2 m corridor; o2 stands right behind its back face, where the robot must stand to push +x
+    walls = [{"id": "wall_s", "center": [5.0, 2.2], "size": [10.0, 0.4]},
+             {"id": "wall_n", "center": [5.0, 3.8], "size": [10.0, 0.4]}]
+    world = scene(fixed=walls, movable=[{"id": "o1", "center": [5.0, 3.0], "size": BOX},
+                                        {"id": "o2", "center": [3.9, 3.0], "size": BOX}])
+    out = evaluate_target(world, "o1", Pose2(1.0, 3.0, 0.0), Pose2(6.5, 3.0, 0.0), Pose2(9.0, 3.0, 0.0))
+    assert isinstance(out, RejectedCandidate)
+    assert out.kind in ("approach_blocked", "push_path_blocked")
+    assert "o2" in out.culprits
+
+
+def test_occupied_placement_is_rejected_with_the_occupant():
+    world = scene(movable=[{"id": "o1", "center": [5.0, 3.0], "size": BOX},
+                           {"id": "o2", "center": [5.0, 4.5], "size": BOX}])
+    out = evaluate_target(world, "o1", world.robot.start, Pose2(5.0, 4.3, 0.0), world.robot.goal)
+    assert isinstance(out, RejectedCandidate) and out.kind == "placement_occupied"
+    assert out.culprits == ("o2",)
+
+
+def test_candidates_come_in_expanding_rings_near_first():
+    rings = candidate_targets(Pose2(5.0, 3.0, 0.0), RelocationParams())
+    radii = [max(t.distance_to(Pose2(5.0, 3.0)) for t in ring) for ring in rings]
+    assert radii == sorted(radii) and radii[0] < 0.6
+    assert len({round(t.yaw, 3) for t in rings[0]}) >= 3    # several yaws per position
+
+
+def test_relocation_out_of_the_route_is_verified_and_costed():
+    # o1 blocks a doorway; it must end up outside the route corridor and leave the goal reachable
+    walls = [{"id": "wall_s", "center": [5.0, 1.15], "size": [0.2, 2.3]},
+             {"id": "wall_n", "center": [5.0, 4.85], "size": [0.2, 2.3]}]
+    world = scene(fixed=walls, movable=[{"id": "o1", "center": [5.0, 3.0], "size": BOX}])
+    protect = shapely_box(0.5, 2.55, 9.5, 3.45)
+    nav = NavContext()
+    res = plan_relocation(world, "o1", world.robot.start, world.robot.goal, protect=protect, nav=nav)
+    rel = res.relocation
+    assert isinstance(rel, Relocation), [r.kind for r in res.rejected][:20]
+    assert res.rejected, "near candidates inside the corridor must have been rejected"
+    moved = world.movable_by_id("o1").polygon_at(rel.target)
+    assert moved.intersection(protect).area < 1e-6
+    for f in world.fixed:
+        assert moved.intersection(f.polygon).area < 1e-6
+    p = world.planner
+    assert rel.J_man == p.alpha * rel.L_o + p.beta * rel.switches + p.gamma * rel.L_r
+    assert len(rel.modes) == len(rel.push_path) - 1 and all(isinstance(m, ContactMode) for m in rel.modes)
+    assert rel.L_r > 0 and rel.approach_path[0] == world.robot.start
+    # the robot's contact poses are collision-free with the box at the corresponding pose
+    for (_first, _, mode), base in zip(rel.segments, rel.contact_poses, strict=False):
+        fp = footprint_polygon(base, world.robot.footprint)
+        for f in world.fixed:
+            assert fp.intersection(f.polygon).area < 1e-6, (mode, base)
+    # Phi_nav: the goal is reachable from the robot pose after the push in the updated world
+    after = world.with_movable_pose("o1", rel.target)
+    assert nav.plan(after, rel.robot_after, world.robot.goal).ok
+    assert [r.J_man for r in res.alternatives] == sorted(r.J_man for r in res.alternatives)
+
+
+def test_failure_result_lists_rejected_candidates_with_kinds():
+    # a box in a dead-end pocket just as wide as itself: nothing can push it anywhere
+    walls = [{"id": "pocket_s", "center": [8.6, 2.55], "size": [1.6, 0.3]},
+             {"id": "pocket_n", "center": [8.6, 3.45], "size": [1.6, 0.3]},
+             {"id": "pocket_e", "center": [9.55, 3.0], "size": [0.3, 1.2]}]
+    world = scene(fixed=walls, movable=[{"id": "o1", "center": [9.0, 3.0], "size": BOX}],
+                  start=(1.0, 3.0, 0), goal=(3.0, 3.0, 0))
+    res = plan_relocation(world, "o1", world.robot.start, world.robot.goal,
+                          params=RelocationParams(ring_radii=(0.5, 0.8)))
+    assert res.relocation is None and not res.ok
+    assert res.rejected and all(r.kind for r in res.rejected)
+    assert {r.kind for r in res.rejected} <= {"out_of_bounds", "placement_occupied", "in_route_corridor",
+                                              "push_path_blocked", "approach_blocked", "switch_unreachable",
+                                              "no_downstream_path"}

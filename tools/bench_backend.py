@@ -1,0 +1,133 @@
+"""Benchmark the simulator backend over loopback Zenoh: lock-step speed, step round trip, state rate.
+
+Usage: python tools/bench_backend.py [--sim-seconds 20] [--rtt-samples 2000]
+Targets (issue 3): lock-step >= 20x real time at a 50 Hz control rate with the robot pushing 4 boxes;
+step-query round trip < 1 ms median.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+
+from namo_bt.sim import demo_scenes
+
+from namo_bt.transport.messages import Command
+from namo_bt.transport.spawn import spawn_backend
+
+
+def _percentile(values: list[float], q: float) -> float:
+    s = sorted(values)
+    return s[min(len(s) - 1, int(q * len(s)))]
+
+
+def bench_in_process(sim_seconds: float) -> float:
+    """Physics alone (no Zenoh), same scene and commands: the ceiling for the lock-step figure."""
+    from namo_bt.sim.world import SimWorld
+
+    from namo_bt.scene import scene_from_dict
+
+    world = SimWorld(scene_from_dict(demo_scenes.four_box_cluster()))
+    try:
+        n = round(0.02 / world.physics.dt)
+        world.set_tracks(0.3, 0.3)
+        periods = round(sim_seconds / 0.02)
+        t0 = time.perf_counter()
+        for i in range(periods):
+            world.step(n)
+            world.state(i)
+            world.objects(i)
+        wall = time.perf_counter() - t0
+    finally:
+        world.close()
+    print(f"in process (no Zenoh): {sim_seconds:.1f} s simulated in {wall:.2f} s = {sim_seconds / wall:.1f}x real time")
+    return sim_seconds / wall
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process (Linux /proc), to give load-independent figures."""
+    with open(f"/proc/{pid}/stat") as fh:
+        fields = fh.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def bench_lockstep(sim_seconds: float, rtt_samples: int) -> None:
+    with spawn_backend(demo_scenes.four_box_cluster(), timeout=60) as proc, proc.client() as c, \
+            proc.client() as observer:
+        info = c.require_backend(20)
+        observer.require_backend(20)
+        n = info.steps_per_control
+        c.reset(0)
+        drive = Command(0.3, 0.3)
+        c.step(drive, n)
+        time.sleep(0.2)
+        periods = round(sim_seconds / info.control_period)
+        seq0 = observer.latest_state().seq if observer.latest_state() else 0
+        cpu_backend0, cpu_client0 = _cpu_seconds(proc.pid), time.process_time()
+        t0 = time.perf_counter()
+        for _ in range(periods):
+            s = c.step(drive, n)
+        wall = time.perf_counter() - t0
+        cpu_backend = _cpu_seconds(proc.pid) - cpu_backend0
+        cpu_client = time.process_time() - cpu_client0
+        time.sleep(0.2)
+        received = observer.latest_state().seq - seq0 if observer.latest_state() else 0
+        contacts = s.contacts
+        objs = c.object_poses()
+        moved = sum(1 for b in demo_scenes.four_box_cluster()["movable"]
+                    if objs[b["id"]].position[0] - b["center"][0] > 0.5)
+        print(f"lock-step, {info.physics_dt * 1e3:.2f} ms physics steps x {n} per 20 ms control period, "
+              f"robot + 4 boxes in contact (robot touches {', '.join(contacts) or 'none'}, {moved}/4 boxes moved "
+              f">0.5 m):")
+        print(f"  {periods * info.control_period:.1f} s simulated in {wall:.2f} s wall = "
+              f"{periods * info.control_period / wall:.1f}x real time ({periods / wall:.0f} control steps/s)")
+        print(f"  CPU used: backend {cpu_backend:.2f} s, client {cpu_client:.2f} s -> "
+              f"{periods * info.control_period / max(cpu_backend + cpu_client, 1e-9):.1f} simulated s per CPU s "
+              f"(what an unloaded machine would reach, bounded by the slower of the two processes: "
+              f"{periods * info.control_period / max(cpu_backend, cpu_client, 1e-9):.1f}x)")
+        print(f"  observer client received {received} of {periods} published states "
+              f"({received / wall:.0f} states/s)")
+
+        for label, cmd, steps in (("1 physics step", Command(0.0, 0.0), 1), ("1 control period", drive, n)):
+            c.reset(0)
+            rtt = []
+            for _ in range(rtt_samples):
+                t = time.perf_counter()
+                c.step(cmd, steps)
+                rtt.append((time.perf_counter() - t) * 1e3)
+            print(f"  step round trip ({label}, {rtt_samples} queries): median {statistics.median(rtt):.3f} ms, "
+                  f"p90 {_percentile(rtt, 0.9):.3f} ms, p99 {_percentile(rtt, 0.99):.3f} ms")
+
+
+def bench_realtime(seconds: float) -> None:
+    with spawn_backend(demo_scenes.four_box_cluster(), realtime=True, timeout=60) as proc, proc.client() as c:
+        info = c.require_backend(20)
+        time.sleep(0.3)
+        s0 = c.latest_state()
+        t0 = time.perf_counter()
+        time.sleep(seconds)
+        s1 = c.latest_state()
+        wall = time.perf_counter() - t0
+        print(f"real time: state messages {(s1.seq - s0.seq) / wall:.1f} Hz received "
+              f"(control rate {1 / info.control_period:g} Hz); backend time advanced "
+              f"{(s1.time - s0.time) / wall:.3f} s per wall second")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sim-seconds", type=float, default=10.0)
+    ap.add_argument("--rtt-samples", type=int, default=2000)
+    ap.add_argument("--realtime-seconds", type=float, default=3.0)
+    args = ap.parse_args()
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
+    bench_in_process(args.sim_seconds)
+    bench_lockstep(args.sim_seconds, args.rtt_samples)
+    bench_realtime(args.realtime_seconds)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
