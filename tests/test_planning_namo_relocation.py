@@ -115,3 +115,58 @@ def test_failure_result_lists_rejected_candidates_with_kinds():
     assert {r.kind for r in res.rejected} <= {"out_of_bounds", "placement_occupied", "in_route_corridor",
                                               "push_path_blocked", "approach_blocked", "switch_unreachable",
                                               "no_downstream_path"}
+
+
+def test_straight_push_reaches_targets_between_whole_steps():
+    # 1.2 m corridor: only straight pushes fit. 1.1 m and 1.5 m are not multiples of the 0.2 m push step;
+    # a final partial step ends the push on the target (within the goal tolerance)
+    walls = [{"id": "wall_s", "center": [5.0, 2.2], "size": [10.0, 0.4]},
+             {"id": "wall_n", "center": [5.0, 3.8], "size": [10.0, 0.4]}]
+    world = scene(fixed=walls, movable=[{"id": "o1", "center": [4.0, 3.0], "size": BOX}])
+    for dist in (1.1, 1.5):
+        target = Pose2(4.0 + dist, 3.0, 0.0)
+        out = evaluate_target(world, "o1", Pose2(1.0, 3.0, 0.0), target, Pose2(1.5, 3.0, 0.0))
+        assert isinstance(out, Relocation), out
+        assert out.target.distance_to(target) <= RelocationParams().push.pos_tol
+        assert out.switches == 0 and abs(out.L_o - dist) < 0.1
+
+
+def test_contact_poses_in_a_tight_pocket_are_judged_consistently():
+    # 1.0 m pocket: the robot (0.6 m + margins) fits behind the box's back face with 10 cm to spare. The
+    # default raster check is conservative (~7-10 cm) and rejects it; with the exact re-check it is admitted.
+    # Either way every admitted mode is free against the real polygons, and admissible_modes and the push
+    # search use one predicate (the search starts only from admitted modes).
+    from namo_bt.contact import ALL_MODES, contact_base_pose
+    from namo_bt.planning.box_raster import ObstacleRaster
+    from namo_bt.planning.grid import OccupancyGrid
+    from namo_bt.planning.push_search import PushSearch
+
+    walls = [{"id": "wall_s", "center": [5.0, 2.3], "size": [10.0, 0.6]},
+             {"id": "wall_n", "center": [5.0, 3.7], "size": [10.0, 0.6]}]
+    size = (0.8, 0.5, 0.5)
+    world = scene(fixed=walls, movable=[{"id": "o1", "center": [5.0, 3.0], "size": list(size)}])
+    fp, margin = world.robot.footprint, world.planner.safety_margin
+    assert fp[1] + 2 * margin < 1.0
+    polys = [f.polygon for f in world.fixed]
+    raster = ObstacleRaster(world.bounds, polys, resolution=0.05)
+    box_pose = world.movable_by_id("o1").pose
+    standoff = RelocationParams().push.standoff
+    obstacles = shapely_box(0, 0, 10, 2.6).union(shapely_box(0, 3.4, 10, 6))
+
+    def exact_free(m):
+        return all(footprint_polygon(contact_base_pose(box_pose, size, m, d), fp, margin).intersection(
+            obstacles).area < 1e-9 for d in (0.0, standoff))
+
+    default = PushSearch(size, raster, fp, margin, 1.0, 1.0, 1.0)
+    exact = PushSearch(size, raster, fp, margin, 1.0, 1.0, 1.0,
+                       exact_grid=OccupancyGrid.from_polygons(world.bounds, polys, 0.05))
+    modes_default, modes_exact = default.admissible_modes(box_pose), exact.admissible_modes(box_pose)
+    assert modes_default == admissible_modes(world, "o1")
+    assert set(modes_default) <= set(modes_exact)
+    assert "back" in {m.face for m in modes_exact} and "front" in {m.face for m in modes_exact}
+    assert all(exact_free(m) for m in modes_exact)
+    assert any(exact_free(m) for m in ALL_MODES if m not in modes_default)   # the default is conservative
+    # the search starts only from admitted modes: a straight push along the pocket
+    plan = exact.search(box_pose, Pose2(6.1, 3.0, 0.0))
+    assert not hasattr(plan, "reason"), plan
+    assert plan.modes[0] in modes_exact and plan.poses[-1].distance_to(Pose2(6.1, 3.0, 0.0)) <= 0.08

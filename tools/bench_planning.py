@@ -3,7 +3,7 @@
 Per scene: Hybrid A* query time (median of repeated start -> goal queries with the movables removed, i.e.
 the reference-path query), OMPL time and path length on the same query, the full `plan` time (wall clock
 and process CPU time, with the default dependency expander as `namo-bt plan` uses it), and the cost of
-every hypothesis.
+every hypothesis. The machine is shared: CPU time is the figure to compare.
 
     .venv/bin/python tools/bench_planning.py [--repeats N] [--plan-repeats M] [SCENE ...]
 """
@@ -21,21 +21,24 @@ from namo_bt.planning.navigation import plan_path
 from namo_bt.scene import builtin_scene_names, load_scene
 
 
-def bench_query(scene, planner: str, repeats: int) -> tuple[float, float, str]:
-    """Median query time (s) and median path length (m) for start -> goal with all movables removed."""
+def bench_query(scene, planner: str, repeats: int) -> tuple[float, float, str, float]:
+    """Median query wall time (s), median path length (m), status and median CPU time (s) for start -> goal
+    with all movables removed."""
     empty = scene.without_movables()
     grid = OccupancyGrid.from_scene(empty)
-    times, lengths, status = [], [], ""
+    times, cpus, lengths, status = [], [], [], ""
     for k in range(repeats):
         g = OccupancyGrid(grid.bounds, grid.resolution, grid.occupied.copy())   # no warm planner caches
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = plan_path(g, scene.robot.start, scene.robot.goal, scene.robot.footprint,
-                        scene.planner.safety_margin, planner=planner, time_limit=5.0, seed=k)
+                        scene.planner.safety_margin, planner=planner, time_limit=30.0, seed=k)
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
         status = res.status
         if res.ok:
             lengths.append(res.length)
-    return statistics.median(times), (statistics.median(lengths) if lengths else float("nan")), status
+    return (statistics.median(times), (statistics.median(lengths) if lengths else float("nan")), status,
+            statistics.median(cpus))
 
 
 def main() -> None:
@@ -45,12 +48,12 @@ def main() -> None:
     ap.add_argument("--plan-repeats", type=int, default=1, help="full plans per scene (default 1)")
     args = ap.parse_args()
     names = args.scenes or builtin_scene_names()
-    print(f"{'scene':24s} {'HA* med ms':>10s} {'HA* len':>8s} {'OMPL med ms':>11s} {'OMPL len':>9s} "
+    print(f"{'scene':24s} {'HA* med ms':>10s} {'HA* cpu ms':>10s} {'HA* len':>8s} {'OMPL med ms':>11s} {'OMPL len':>9s} "
           f"{'plan wall s':>11s} {'plan cpu s':>10s} {'queries':>7s}  hypotheses (J_nav / J_man / J_total)")
     for name in names:
         scene = load_scene(name)
-        ha_t, ha_len, _ = bench_query(scene, "hybrid-astar", args.repeats)
-        om_t, om_len, _ = bench_query(scene, "ompl", max(3, args.repeats // 2))
+        ha_t, ha_len, _, ha_cpu = bench_query(scene, "hybrid-astar", args.repeats)
+        om_t, om_len, _, _ = bench_query(scene, "ompl", max(3, args.repeats // 2))
         walls, cpus, plan = [], [], None
         for _ in range(args.plan_repeats):
             w0, c0 = time.perf_counter(), time.process_time()
@@ -64,7 +67,7 @@ def main() -> None:
                 hyps.append(f"{mark}{h.label} {h.J_nav:.2f}/{h.J_man:.2f}/{h.J_total:.2f}")
             else:
                 hyps.append(f"{mark}{h.label} infeasible")
-        print(f"{name:24s} {ha_t * 1e3:10.1f} {ha_len:8.2f} {om_t * 1e3:11.1f} {om_len:9.2f} "
+        print(f"{name:24s} {ha_t * 1e3:10.1f} {ha_cpu * 1e3:10.1f} {ha_len:8.2f} {om_t * 1e3:11.1f} {om_len:9.2f} "
               f"{statistics.median(walls):11.2f} {statistics.median(cpus):10.2f} {plan.nav_queries:7d}  "
               + "; ".join(hyps), flush=True)
 

@@ -6,12 +6,12 @@ Exit codes: 0 a feasible plan was selected, 1 no feasible hypothesis (reason pri
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import sys
 from pathlib import Path
 
 from namo_bt.errors import UserError
+from namo_bt.planning import dependencies
 from namo_bt.scene import load_scene
 
 
@@ -25,16 +25,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-dependency-expansion", action="store_true",
                         help="do not try auxiliary relocations (LLM/geometric dependency expansion)")
     parser.add_argument("--quiet", "-q", action="store_true", help="no progress messages on stderr")
+    dependencies.add_llm_arguments(parser)
 
 
-def build_expander(disabled: bool):
-    """The default dependency expander when its module is installed, else None."""
-    if disabled or importlib.util.find_spec("namo_bt.planning.dependencies") is None:
-        return None
-    from namo_bt.planning import dependencies
-
-    factory = getattr(dependencies, "default_expander", None)
-    return factory() if factory is not None else None
+def build_expander(disabled: bool) -> dependencies.DependencyExpander | None:
+    """The default dependency expander (offline reasoner, LLM first when ``NAMO_LLM_*`` is set)."""
+    return None if disabled else dependencies.default_expander()
 
 
 def _check_writable(path: str | None, what: str) -> None:
@@ -55,8 +51,12 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"[plan] {msg}", file=sys.stderr, flush=True)
 
-    plan = plan_namo(scene, planner=args.planner, seed=args.seed,
-                     expander=build_expander(args.no_dependency_expansion), progress=progress)
+    expander = dependencies.expander_from_args(args)
+    try:
+        plan = plan_namo(scene, planner=args.planner, seed=args.seed, expander=expander, progress=progress)
+    finally:
+        if expander is not None and hasattr(expander, "close"):
+            expander.close()
     print(plan.table())
     if args.json:
         try:

@@ -144,14 +144,17 @@ class RectCSpace:
         self._spectra: dict[tuple[int, int], np.ndarray] = {}
 
     def _convolve(self, kernel: np.ndarray, r: int) -> np.ndarray:
-        """'same'-size linear convolution of the occupancy with a (2r+1)^2 kernel, via a cached FFT."""
+        """'same'-size linear convolution of the occupancy with a (2r+1)^2 kernel, via a cached FFT
+        (single precision, padded to a fast FFT size: the result is only compared with 0.5)."""
+        from scipy import fft
+
         ny, nx = self._occ.shape
-        shape = (ny + 2 * r + 1, nx + 2 * r + 1)
+        shape = (fft.next_fast_len(ny + 2 * r + 1, real=True), fft.next_fast_len(nx + 2 * r + 1, real=True))
         spec = self._spectra.get(shape)
         if spec is None:
-            spec = np.fft.rfft2(self._occ, s=shape)
+            spec = fft.rfft2(self._occ, s=shape)
             self._spectra[shape] = spec
-        full = np.fft.irfft2(spec * np.fft.rfft2(kernel, s=shape), s=shape)
+        full = fft.irfft2(spec * fft.rfft2(kernel, s=shape), s=shape)
         return full[r:r + ny, r:r + nx]
 
     def _map(self, b: int) -> np.ndarray:
@@ -184,16 +187,18 @@ class RectCSpace:
         """(N,) bool for poses (N,3)."""
         poses = np.atleast_2d(poses)
         rs = self.raster
-        ix = ((poses[:, 0] - rs.bounds[0]) / rs.res).astype(np.int64)
-        iy = ((poses[:, 1] - rs.bounds[1]) / rs.res).astype(np.int64)
-        b = np.rint(poses[:, 2] / self.bin_width).astype(np.int64) % self.bins
-        inside = (ix >= 0) & (ix < rs.nx) & (iy >= 0) & (iy < rs.ny) & (poses[:, 0] >= rs.bounds[0]) \
-            & (poses[:, 1] >= rs.bounds[1])
-        if not self._built[b].all():
-            for bb in np.unique(b[~self._built[b]]):
+        fx = (poses[:, 0] - rs.bounds[0]) * (1.0 / rs.res)
+        fy = (poses[:, 1] - rs.bounds[1]) * (1.0 / rs.res)
+        inside = (fx >= 0.0) & (fx < rs.nx) & (fy >= 0.0) & (fy < rs.ny)
+        b = np.rint(poses[:, 2] * (1.0 / self.bin_width)).astype(np.int64) % self.bins
+        built = self._built[b]
+        if not built.all():
+            for bb in np.unique(b[~built]):
                 self._map(int(bb))
-        ix = np.where(inside, ix, 0)
-        iy = np.where(inside, iy, 0)
+        if inside.all():
+            return self._stack[b, fy.astype(np.int64), fx.astype(np.int64)]
+        ix = np.where(inside, fx, 0.0).astype(np.int64)
+        iy = np.where(inside, fy, 0.0).astype(np.int64)
         return self._stack[b, iy, ix] & inside
 
 

@@ -11,7 +11,11 @@ any-angle straight segments joined by in-place rotations.
 An off-lattice start yaw may also drive straight along itself first (``PRE_STEP`` anchors, each the root
 of its own lattice), so a robot that cannot turn where it stands (right after a push) backs up first.
 Two passes: a coarse lattice (0.1 m, capped expansions) and, if it fails, a fine one (0.05 m) that
-threads passages only a few centimetres wider than the footprint.
+threads passages only a few centimetres wider than the footprint. Both are bounded by expansion budgets,
+never by the clock (the time limit is only a safety net), so a query's answer depends on its inputs alone.
+Near the goal the analytic shot may also enter the goal straight along its heading (``GOAL_LEADS``), for
+goals that leave no room to turn. A pass that runs out of lattice, or the last pass running out of budget,
+is followed by the orientation-aware proof of :mod:`namo_bt.planning.pose_space`.
 
 Heuristic: 2-D Dijkstra distance to the goal on a coarse grid of cells that can hold the footprint's
 centre (clearance >= half the footprint's short side). Before searching, the same condition on the fine
@@ -28,7 +32,7 @@ from __future__ import annotations
 import heapq
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -36,6 +40,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.grid import MAX_ROT_STEP, OccupancyGrid, centre_connected
+from namo_bt.planning.pose_space import pose_space_connected
 
 #: Lattice heading directions (counter-clockwise from +x), 16 of them.
 DIRECTIONS = (
@@ -47,6 +52,12 @@ HEADINGS = np.array([math.atan2(dy, dx) for dx, dy in DIRECTIONS])
 STRAIGHT_SAMPLE = 0.1
 _EMPTY = np.zeros((0, 3))
 _EMPTY.flags.writeable = False
+#: Distances (m) before the goal, along its heading, from which an analytic shot may drive straight in.
+GOAL_LEADS = (0.3, 0.6, 1.0)
+NO_POSE_PATH = ("the goal is not reachable: no collision-free sequence of footprint poses (position and "
+                "heading) connects start and goal")
+#: Default expansion budget of the fine pass.
+FINE_BUDGET = 2500
 #: Straight steps along an off-lattice start yaw (m) and how many of them either way.
 PRE_STEP = 0.2
 MAX_PRE_STEPS = 4
@@ -70,7 +81,8 @@ class SearchConfig:
 #: Fast pass; capped so that a query it cannot solve quickly falls through to the fine pass.
 COARSE = SearchConfig(max_expansions=1500)
 #: Fine lattice: threads passages only a few centimetres wider than the footprint, at any lattice heading.
-FINE = SearchConfig(lattice=0.05, step=0.15, heuristic_weight=1.3)
+#: Its expansion budget (not the wall clock) ends a search that cannot finish, so answers are reproducible.
+FINE = SearchConfig(lattice=0.05, step=0.15, heuristic_weight=1.3, max_expansions=FINE_BUDGET)
 
 
 @dataclass
@@ -263,6 +275,29 @@ class HybridAStar:
             return _Motion(samples, d + (abs(delta) + abs(fin_delta)) * COARSE.rotation_cost)
         return None
 
+    def connect_goal(self, x: float, y: float, yaw: float, near: bool) -> tuple[_Motion, tuple | None] | None:
+        """Analytic shot to the exact goal pose: rotate-straight-rotate, or (``near`` the goal) via a point on
+        the goal's heading line, so a goal that leaves no room to turn (against a wall or a box) is entered
+        straight, forwards or backwards. Returns (motion, via pose or None) or None."""
+        goal = self.goal
+        direct = self.connect(x, y, yaw, goal.x, goal.y, goal.yaw)
+        if direct is not None or not near:
+            return (direct, None) if direct is not None else None
+        c, s = math.cos(goal.yaw), math.sin(goal.yaw)
+        for d in GOAL_LEADS:
+            for sgn in (1.0, -1.0):
+                vx, vy = goal.x - sgn * d * c, goal.y - sgn * d * s
+                first = self.connect(x, y, yaw, vx, vy, goal.yaw)
+                if first is None:
+                    continue
+                line = straight_samples(vx, vy, goal.x, goal.y, goal.yaw)
+                if not self.free(line):
+                    continue
+                samples = np.concatenate([first.samples, line])
+                samples[-1] = (goal.x, goal.y, goal.yaw)
+                return _Motion(samples, first.cost + d), (vx, vy, goal.yaw)
+        return None
+
     # --- search ------------------------------------------------------------------------------------
     def _templates(self, cfg: SearchConfig) -> list[_Template]:
         key = (cfg, self.rot_step)
@@ -338,9 +373,9 @@ class HybridAStar:
             hn = heur(x, y)
             every = cfg.shot_every if self.expansions < 200 else 10 * cfg.shot_every   # long searches: rarer
             if hn <= cfg.shot_radius or self.expansions % every == 1:
-                shot = self.connect(x, y, yaw, goal.x, goal.y, goal.yaw)
+                shot = self.connect_goal(x, y, yaw, hn <= cfg.shot_radius)
                 if shot is not None:
-                    return "ok", *self._trace(n, nx_, ny_, nyaw, parent, motion, shot.samples)
+                    return "ok", *self._trace(n, nx_, ny_, nyaw, parent, motion, shot[0].samples, shot[1])
             an, i, j, hd = key
             gn = g[n]
             if hd < 0:   # start yaw between lattice headings: rotate onto the neighbouring ones
@@ -389,13 +424,15 @@ class HybridAStar:
                 counter += 1
         return "no_path", [], []
 
-    def _trace(self, n, nx_, ny_, nyaw, parent, motion, shot_samples):
+    def _trace(self, n, nx_, ny_, nyaw, parent, motion, shot_samples, via=None):
         chain = []
         while n >= 0:
             chain.append(n)
             n = parent[n]
         chain.reverse()
         verts = [(nx_[k], ny_[k], nyaw[k]) for k in chain]
+        if via is not None:
+            verts.append(via)
         motions = [motion[k] for k in chain[1:]]
         verts.append((self.goal.x, self.goal.y, self.goal.yaw))
         motions.append(shot_samples)
@@ -409,8 +446,7 @@ class HybridAStar:
         cur = verts[0]
         out = [np.array([cur])]
         i = 0
-        while i < n - 1:
-            self.check_deadline()
+        while i < n - 1:      # bounded work (O(n log n) links): no deadline, so the result is reproducible
             cands = _candidates(i, n)
             found = None
             failed_after = n
@@ -475,8 +511,15 @@ def _lattice_heading(yaw: float) -> int:
 
 def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float],
                       margin: float, time_limit: float, configs: tuple[SearchConfig, ...] = (COARSE, FINE),
-                      smooth: bool = True) -> SearchOutcome:
-    """Full query: validity checks, coarse then fine lattice search, shortcutting."""
+                      smooth: bool = True, max_expansions: int | None = None) -> SearchOutcome:
+    """Full query: validity checks, coarse then fine lattice search, shortcutting.
+
+    The passes are bounded by their expansion budgets (``max_expansions``, when given, caps all passes
+    together), so the outcome is a function of the inputs; ``time_limit`` is only a safety net that
+    reports ``timeout``. Before the fine pass, :func:`~namo_bt.planning.pose_space.pose_space_connected`
+    may prove ``no_path``.
+    """
+    budget = None if max_expansions is None else max(0, int(max_expansions))
     t0 = time.perf_counter()
     planner = HybridAStar(grid, start, goal, footprint, margin, t0 + time_limit)
     if not grid.footprint_free(start, footprint, margin):
@@ -497,7 +540,17 @@ def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint:
         verts: list = []
         motions: list = []
         status = "no_path"
-        for cfg in configs:
+        for k, cfg in enumerate(configs):
+            if budget is not None:
+                left = budget - planner.expansions
+                if left <= 0:
+                    status = "capped"
+                    break
+                cfg = replace(cfg, max_expansions=min(cfg.max_expansions, left) if cfg.max_expansions else left)
+            # the pose-space proof (~0.1-0.3 s per grid) only where a dead end is likely: the previous pass
+            # ran out of lattice, not of budget (a capped pass gets the proof at the end)
+            if k > 0 and status == "no_path" and not pose_space_connected(grid, start, goal, footprint, margin):
+                return SearchOutcome("no_path", expansions=planner.expansions, reason=NO_POSE_PATH)
             status, verts, motions = planner.search(cfg)
             if status == "ok":
                 break
@@ -506,9 +559,11 @@ def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint:
                 return SearchOutcome("no_path", expansions=planner.expansions,
                                      reason="the goal is not reachable: no free corridor wide enough for "
                                             "the footprint connects start and goal")
+        if status == "capped" and not pose_space_connected(grid, start, goal, footprint, margin):
+            return SearchOutcome("no_path", expansions=planner.expansions, reason=NO_POSE_PATH)
         if status == "capped":
             return SearchOutcome("timeout", expansions=planner.expansions,
-                                 reason=f"search gave up after {planner.expansions} expansions")
+                                 reason=f"search budget exhausted after {planner.expansions} expansions")
         if status != "ok":
             return SearchOutcome("no_path", expansions=planner.expansions,
                                  reason="search exhausted without reaching the goal")

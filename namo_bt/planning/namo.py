@@ -205,7 +205,11 @@ class _BlockerSequencer:
                 aux_rel = list(getattr(exp, "auxiliary_relocations", []) or [])
                 world2 = exp.world
                 robot2 = aux_rel[-1].robot_after if aux_rel else robot
-                res2 = plan_relocation(world2, oid, robot2, goal, progress=self.progress, **kwargs)
+                # the expander verified the blocker in exactly this world, from this pose, with these
+                # kwargs: reuse that result instead of planning it again
+                res2 = getattr(exp, "blocker_result", None)
+                if not isinstance(res2, RelocationResult):
+                    res2 = plan_relocation(world2, oid, robot2, goal, progress=self.progress, **kwargs)
                 branches = [(world2, aux_rel, list(exp.auxiliary), [tuple(d) for d in exp.dependencies], r)
                             for r in res2.alternatives[: self.max_options]]
                 if not branches:
@@ -229,8 +233,12 @@ class _BlockerSequencer:
 
 def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, expander: Expander | None = None,
               progress: Progress | None = None, max_reference_paths: int = 3,
-              params: RelocationParams | None = None, nav_time_limit: float = 5.0) -> NamoPlan:
-    """Plan a NAMO mission: all hypotheses of Eq. 2 and the selection of Eq. 3 (see module docstring)."""
+              params: RelocationParams | None = None, nav_time_limit: float = 30.0) -> NamoPlan:
+    """Plan a NAMO mission: all hypotheses of Eq. 2 and the selection of Eq. 3 (see module docstring).
+
+    Every search is bounded by effort (expansion budgets), so the plan depends only on the scene, planner
+    and seed; ``nav_time_limit`` (s) is only a safety net per navigation query (reported as ``timeout``).
+    """
     t0 = time.perf_counter()
     nav = NavContext(planner=planner, seed=seed, time_limit=nav_time_limit)
     params = params or RelocationParams()

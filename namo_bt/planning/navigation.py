@@ -4,9 +4,10 @@
 (consecutive poses differ by <= 0.25 m and <= 15 deg), end exactly at the goal pose and are collision-free
 for the footprint + margin as checked by :meth:`OccupancyGrid.path_free`.
 
-Statuses: ``ok``; ``no_path`` (proven: the footprint centre cannot reach the goal, or the lattice search
-was exhausted); ``timeout`` (``time_limit`` ran out; a query that is infeasible for reasons the cheap
-proof misses, e.g. a door a few centimetres too narrow, uses the whole limit); ``invalid_start`` /
+Statuses: ``ok``; ``no_path`` (proven: the footprint centre cannot reach the goal, no sequence of footprint
+poses connects them (:mod:`namo_bt.planning.pose_space`), or the lattice search was exhausted); ``timeout``
+(the search's expansion budget, or the wall-clock safety net ``time_limit``, ran out before a path or a
+proof was found; with the budget this is reproducible); ``invalid_start`` /
 ``invalid_goal`` (footprint in collision or out of bounds). Per-grid caches (distance field, heuristic)
 make repeated queries on one grid cheaper; build a new grid (or :meth:`OccupancyGrid.with_polygons`)
 when the world changes.
@@ -27,6 +28,8 @@ from namo_bt.planning.grid import OccupancyGrid
 
 PLANNERS = ("hybrid-astar", "ompl")
 STATUSES = ("ok", "no_path", "timeout", "invalid_start", "invalid_goal")
+#: Check budget of the seeded OMPL fallback after Hybrid A* used up its expansion budget.
+FALLBACK_CHECKS = 3000
 #: Density contract of returned paths.
 MAX_PATH_STEP = 0.25
 MAX_PATH_ROT = math.radians(15.0)
@@ -61,16 +64,34 @@ def poses_from_array(arr: np.ndarray) -> list[Pose2]:
 
 
 def plan_path(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float], margin: float, *,
-              planner: str = "hybrid-astar", time_limit: float = 2.0, seed: int = 0) -> NavResult:
-    """Plan a collision-free path from ``start`` to exactly ``goal`` for the footprint grown by ``margin``."""
+              planner: str = "hybrid-astar", time_limit: float = 2.0, seed: int = 0,
+              max_expansions: int | None = None) -> NavResult:
+    """Plan a collision-free path from ``start`` to exactly ``goal`` for the footprint grown by ``margin``.
+
+    Hybrid A* is bounded by expansion budgets (default: its passes' own; ``max_expansions`` caps them all),
+    so the same call gives the same result on a busy or an idle machine; ``time_limit`` is a safety net.
+    With the default budgets, a Hybrid A* query that runs out of budget falls back to OMPL seeded with
+    ``seed`` and bounded by a check budget (also reproducible).
+    """
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner '{planner}' (choose from {', '.join(PLANNERS)})")
     t0 = time.perf_counter()
     if planner == "hybrid-astar":
         from namo_bt.planning.hybrid_astar import plan_hybrid_astar
 
-        out = plan_hybrid_astar(grid, start, goal, footprint, margin, time_limit)
+        out = plan_hybrid_astar(grid, start, goal, footprint, margin, time_limit, max_expansions=max_expansions)
         status, poses, expansions, reason = out.status, out.poses, out.expansions, out.reason
+        if status == "timeout" and max_expansions is None and "budget" in reason:
+            # the lattices missed a passage (or a long detour): a seeded, check-bounded OMPL run as the
+            # complete-in-the-limit fallback; still a function of the inputs only
+            from namo_bt.planning.ompl_planner import plan_ompl
+
+            left = max(0.0, time_limit - (time.perf_counter() - t0))
+            st2, poses2, _ = plan_ompl(grid, start, goal, footprint, margin, left, seed, max_checks=FALLBACK_CHECKS)
+            if st2 == "ok":
+                status, poses, reason = st2, poses2, ""
+            else:
+                reason += f"; sampling fallback found none within {FALLBACK_CHECKS} checks"
     else:
         from namo_bt.planning.ompl_planner import plan_ompl
 

@@ -3,12 +3,15 @@
 Used as a second, independent planner: states are checked with the same occupancy grid footprint test, and
 motions with the same densification as :meth:`OccupancyGrid.path_free`, so an OMPL path that OMPL accepts
 also passes ``path_free``. A sampling planner cannot prove that no path exists; when it finds none within
-the time limit the status is ``timeout``. Uniform sampling rarely threads a door only ~10 cm wider than
+its effort budget (``max_checks`` state + motion checks; seeded, so reproducible) or the wall-clock safety
+net the status is ``timeout``. Uniform sampling rarely threads a door only ~10 cm wider than
 the footprint within a second or two; Hybrid A* is the planner for such queries, OMPL the cross-check. Optionally (default on) a cheap necessary condition (the
 footprint centre must have clearance of at least half the short side along the way) proves ``no_path``.
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 
@@ -31,11 +34,13 @@ def _ompl():
     return _OMPL
 
 
-def _make_motion_validator(ob, si, grid: OccupancyGrid, footprint, margin, step: float, rot: float):
+def _make_motion_validator(ob, si, grid: OccupancyGrid, footprint, margin, step: float, rot: float,
+                           checks: list[int]):
     class GridMotionValidator(ob.MotionValidator):
         """Checks a straight SE(2) motion with the grid's densified footprint test."""
 
         def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL's name)
+            checks[0] += 1
             a = Pose2(s1.getX(), s1.getY(), s1.getYaw())
             b = Pose2(s2.getX(), s2.getY(), s2.getYaw())
             dense = densify_poses([a, b], step, rot)
@@ -46,7 +51,7 @@ def _make_motion_validator(ob, si, grid: OccupancyGrid, footprint, margin, step:
 
 def plan_ompl(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float], margin: float,
               time_limit: float, seed: int = 0, planner: str = "rrtconnect", precheck: bool = True,
-              ) -> tuple[str, np.ndarray, str]:
+              max_checks: int = 40000) -> tuple[str, np.ndarray, str]:
     """Solve one query with OMPL; returns (status, dense (N, 3) poses, reason)."""
     ob, og, ou = _ompl()
     if not grid.footprint_free(start, footprint, margin):
@@ -72,11 +77,14 @@ def plan_ompl(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[f
     ss = og.SimpleSetup(space)
     si = ss.getSpaceInformation()
 
+    checks = [0]      # state and motion checks so far: the effort budget
+
     def valid(s) -> bool:
+        checks[0] += 1
         return grid.footprint_free(Pose2(s.getX(), s.getY(), s.getYaw()), footprint, margin)
 
     ss.setStateValidityChecker(valid)
-    validator = _make_motion_validator(ob, si, grid, footprint, margin, step, rot)
+    validator = _make_motion_validator(ob, si, grid, footprint, margin, step, rot, checks)
     si.setMotionValidator(validator)
     s0 = space.allocState()
     s0.setXY(start.x, start.y)
@@ -97,9 +105,15 @@ def plan_ompl(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[f
     objective = ob.PathLengthOptimizationObjective(si)
     objective.setCostThreshold(ob.Cost(1e12))   # any path satisfies it: stop at the first solution
     ss.setOptimizationObjective(objective)
-    result = ss.solve(float(time_limit))
+    # effort-bounded: the seeded planner stops after the same number of checks on any machine; the
+    # wall clock is only a safety net
+    deadline = time.perf_counter() + float(time_limit)
+    budget = int(max_checks)
+    ptc = ob.PlannerTerminationCondition(lambda: checks[0] >= budget or time.perf_counter() > deadline)
+    result = ss.solve(ptc)
     if result != ob.PlannerStatus.EXACT_SOLUTION:
-        return "timeout", np.zeros((0, 3)), (f"OMPL {planner} found no path within {time_limit:g} s "
+        why = f"its budget of {budget} checks" if checks[0] >= budget else f"the time limit of {time_limit:g} s"
+        return "timeout", np.zeros((0, 3)), (f"OMPL {planner} found no path within {why} "
                                              f"({result.asString()})")
     path = og.PathGeometric(ss.getSolutionPath())
     simplifier = og.PathSimplifier(si)

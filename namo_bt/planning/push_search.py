@@ -19,7 +19,8 @@ import numpy as np
 
 from namo_bt.contact import ALL_MODES, ContactMode, contact_base_pose, sticking_motion
 from namo_bt.geometry import Pose2, wrap_angle
-from namo_bt.planning.box_raster import ObstacleRaster, RectCSpace, geodesic_distance
+from namo_bt.planning.box_raster import ObstacleRaster, RectCSpace
+from namo_bt.planning.grid import OccupancyGrid
 
 #: Box corners by the two faces they join (object frame signs).
 _CORNERS = {"front-left": (1, 1), "left-back": (-1, 1), "back-right": (-1, -1), "right-front": (1, -1)}
@@ -42,6 +43,12 @@ def _ways_round() -> dict[tuple[str, str], list[list[str]]]:
 
 _WAYS = _ways_round()
 
+#: A final push step may be this many fractions of a whole step (reach targets between whole steps).
+PARTIAL_STEPS = 20
+#: Geodesic heuristic field: computed up to this multiple of the straight distance plus the pad (m);
+#: further cells count as far away (a push search's budget never reaches them).
+GEODESIC_LIMIT_FACTOR = 3.0
+GEODESIC_LIMIT_PAD = 2.0
 #: Radius (m) around a failed switch in which the same switch is not tried again.
 BAN_RADIUS = 0.35
 
@@ -53,11 +60,11 @@ class PushSearchParams:
     pos_tol: float = 0.08                # goal tolerance (m)
     yaw_tol: float = math.radians(8.0)   # goal tolerance (rad)
     box_clearance: float = 0.03          # clearance kept between the box and other obstacles (m)
-    max_expansions: int = 500
+    max_expansions: int = 350
     heuristic_weight: float = 3.0
     lattice_xy: float = 0.08
     lattice_yaw: float = math.radians(8.0)
-    budget_per_metre: float = 120.0      # expansion budget grows with the target distance
+    budget_per_metre: float = 90.0       # expansion budget grows with the target distance
 
 
 @dataclass
@@ -93,6 +100,16 @@ class ModeTable:
         origin = Pose2(0.0, 0.0, 0.0)
         self.contact = np.array([contact_base_pose(origin, size, m).as_tuple() for m in ALL_MODES])
         self.precontact = np.array([contact_base_pose(origin, size, m, standoff).as_tuple() for m in ALL_MODES])
+        m = len(ALL_MODES)
+        #: contact pose after each mode's step, in the frame of the box before it
+        self.after_contact = np.array([Pose2(*self.motion[k]).compose(*self.contact[k]).as_tuple()
+                                       for k in range(m)]).reshape(m, 3)
+        #: everything one expansion checks, composed with the box pose in one call: the box after each
+        #: step, the contact pose after it, and the contact and pre-contact poses before it
+        self.expansion_local = np.vstack([self.motion, self.after_contact, self.contact, self.precontact])
+        #: partial final steps (fractions of ``step``) that let the search end on a target between lattice
+        #: points of whole steps
+        self.fractions = np.arange(1, PARTIAL_STEPS) / PARTIAL_STEPS
         d = self.precontact[:, None, :2] - self.precontact[None, :, :2]
         #: straight-line distance between the pre-contact poses of two modes (independent of the box pose)
         self.switch_distance = np.hypot(d[..., 0], d[..., 1])
@@ -114,8 +131,13 @@ class PushSearch:
 
     def __init__(self, size: tuple[float, ...], raster: ObstacleRaster, robot_footprint: tuple[float, float],
                  robot_margin: float, alpha: float, beta: float, gamma: float,
-                 params: PushSearchParams | None = None):
+                 params: PushSearchParams | None = None, exact_grid: OccupancyGrid | None = None):
         self.size = size
+        #: optional exact occupancy grid of the same obstacles: robot poses the (conservative, ~7-10 cm)
+        #: raster rejects are re-checked on it, so contact poses in tight pockets are not lost; the search
+        #: and :meth:`admissible_modes` then use this same predicate. Off by default: it costs ~50% more
+        #: search time, and the relocation planner's ring order then settles for worse nearby targets
+        self.exact_grid = exact_grid
         self.raster = raster
         self.fp = robot_footprint
         self.margin = robot_margin
@@ -135,12 +157,38 @@ class PushSearch:
         #: object-frame waypoints the robot passes around each corner when it changes faces
         self.corner_points = {k: (sx * (hl + off), sy * (hw + off)) for k, (sx, sy) in _CORNERS.items()}
         self._geo: np.ndarray | None = None
+        self._graph = None
+        self._geo_flat: tuple | None = None
         self.max_dtheta = float(np.max(np.abs(self.table.motion[:, 2]))) or 1e-6
         self.min_travel = float(np.min(np.hypot(self.table.motion[:, 0], self.table.motion[:, 1])))
 
     # --- feasibility of robot configurations ---------------------------------------------------------
     def robot_free(self, poses: np.ndarray) -> np.ndarray:
-        return self.robot_cs.free(poses)
+        free = self.robot_cs.free(poses)
+        if self.exact_grid is not None and not free.all():
+            poses = np.atleast_2d(poses)
+            todo = np.flatnonzero(~free)
+            free[todo] = self.exact_grid.poses_free(poses[todo], self.fp, self.margin)
+        return free
+
+    def _robot_free_where_needed(self, poses: np.ndarray, after_needed: np.ndarray,
+                                 switch_needed: np.ndarray | None) -> np.ndarray:
+        """:meth:`robot_free` of one expansion's robot poses (contact after each step, then contact and
+        pre-contact before it), with the exact re-check only where the answer matters: modes whose box
+        step is free, and for the poses before the step only modes that switch."""
+        free = self.robot_cs.free(poses)
+        if self.exact_grid is None or free.all():
+            return free
+        n = len(after_needed)
+        need = np.zeros(len(poses), dtype=bool)
+        need[:n] = after_needed
+        if switch_needed is not None:
+            need[n:2 * n] = switch_needed
+            need[2 * n:] = switch_needed
+        todo = np.flatnonzero(need & ~free)
+        if len(todo):
+            free[todo] = self.exact_grid.poses_free(poses[todo], self.fp, self.margin)
+        return free
 
     def box_free(self, poses: np.ndarray) -> np.ndarray:
         return self.box_cs.free(poses)
@@ -149,13 +197,6 @@ class PushSearch:
         rs = self.raster
         return (min(max(int((y - rs.bounds[1]) / rs.res), 0), rs.ny - 1),
                 min(max(int((x - rs.bounds[0]) / rs.res), 0), rs.nx - 1))
-
-    def geodesic_to(self, goal: Pose2) -> np.ndarray:
-        """Distance field (m) for the box centre to ``goal`` around obstacles (optimistic: inscribed disc)."""
-        free = self.box_disc_free.copy()
-        gi, gj = self._cell(goal.x, goal.y)
-        free[gi, gj] = True
-        return geodesic_distance(free, self.raster.res, (gi, gj))
 
     def admissible_modes(self, pose: Pose2) -> list[ContactMode]:
         """Modes whose contact and pre-contact base poses are collision-free with the box at ``pose``."""
@@ -206,12 +247,70 @@ class PushSearch:
 
     # --- search --------------------------------------------------------------------------------------
     def heuristic(self, q: tuple[float, float, float], goal: Pose2) -> float:
-        d = math.hypot(goal.x - q[0], goal.y - q[1])
+        return float(self.heuristic_many(np.array([q], dtype=float), goal)[0])
+
+    def heuristic_many(self, qs: np.ndarray, goal: Pose2) -> np.ndarray:
+        """Vectorised :meth:`heuristic` for (N, 3) box poses."""
+        d = np.hypot(goal.x - qs[:, 0], goal.y - qs[:, 1])
         if self._geo is not None:
-            g = float(self._geo[self._cell(q[0], q[1])])
-            d = max(d, g - self.raster.res * 1.5) if math.isfinite(g) else d + 100.0
-        turn = abs(wrap_angle(goal.yaw - q[2]))
-        return self.alpha * max(d, turn / self.max_dtheta * self.min_travel)
+            lower, penalty = self._geo_terms()
+            rs = self.raster
+            i = np.minimum(np.maximum(((qs[:, 1] - rs.bounds[1]) * (1.0 / rs.res)).astype(np.int64), 0), rs.ny - 1)
+            j = np.minimum(np.maximum(((qs[:, 0] - rs.bounds[0]) * (1.0 / rs.res)).astype(np.int64), 0), rs.nx - 1)
+            k = i * rs.nx + j
+            d = np.maximum(d, lower[k]) + penalty[k]
+        turn = np.abs(np.mod(goal.yaw - qs[:, 2] + math.pi, 2.0 * math.pi) - math.pi)
+        return self.alpha * np.maximum(d, turn * (self.min_travel / self.max_dtheta))
+
+    def _geo_terms(self) -> tuple[np.ndarray, np.ndarray]:
+        """Flat lookup tables of the geodesic field: lower bound (geodesic - 1.5 cells, -inf where
+        unreachable) and penalty (100 m where unreachable), so the heuristic needs no branches."""
+        geo = self._geo
+        if self._geo_flat is None or self._geo_flat[0] is not geo:
+            fin = np.isfinite(geo)
+            lower = np.where(fin, geo - self.raster.res * 1.5, -np.inf).ravel()
+            penalty = np.where(fin, 0.0, 100.0).ravel()
+            self._geo_flat = (geo, lower, penalty)
+        return self._geo_flat[1], self._geo_flat[2]
+
+    def _geodesic_graph(self):
+        """Cell graph of :attr:`box_disc_free` (built once per search object; only the source changes)."""
+        if self._graph is None:
+            from scipy.sparse import csr_matrix
+
+            free = self.box_disc_free
+            ny, nx = free.shape
+            idx = np.arange(ny * nx).reshape(ny, nx)
+            rows, cols, w = [], [], []
+            for di, dj, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
+                r0, r1 = max(0, -di), ny - max(0, di)
+                c0, c1 = max(0, -dj), nx - max(0, dj)
+                ok = free[r0:r1, c0:c1] & free[r0 + di:r1 + di, c0 + dj:c1 + dj]
+                rows.append(idx[r0:r1, c0:c1][ok])
+                cols.append(idx[r0 + di:r1 + di, c0 + dj:c1 + dj][ok])
+                w.append(np.full(int(ok.sum()), cost * self.raster.res))
+            self._graph = csr_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
+                                     shape=(ny * nx, ny * nx))
+        return self._graph
+
+    def geodesic_to(self, goal: Pose2, limit: float = math.inf) -> np.ndarray:
+        """Distance field (m) for the box centre to ``goal`` around obstacles (optimistic: inscribed disc),
+        inf beyond ``limit``. A goal cell that is not free itself is entered from its free neighbours."""
+        from scipy.sparse.csgraph import dijkstra
+
+        free = self.box_disc_free
+        ny, nx = free.shape
+        gi, gj = self._cell(goal.x, goal.y)
+        sources = [(gi, gj)] if free[gi, gj] else [
+            (i, j) for i in range(max(0, gi - 1), min(ny, gi + 2)) for j in range(max(0, gj - 1), min(nx, gj + 2))
+            if free[i, j]]
+        out = np.full((ny, nx), np.inf)
+        if sources:
+            d = dijkstra(self._geodesic_graph(), directed=False, indices=[i * nx + j for i, j in sources],
+                         min_only=True, limit=limit)
+            out = d.reshape(ny, nx)
+        out[gi, gj] = 0.0
+        return out
 
     def search(self, start: Pose2, goal: Pose2, robot_pose: Pose2 | None = None,
                banned_switches: Sequence[tuple[float, float, str]] = (),
@@ -221,33 +320,41 @@ class PushSearch:
 
         ``banned_switches``: (x, y, face) — no switch to ``face`` with the box within BAN_RADIUS of (x, y)
         (switches that the navigation check found unreachable; the search is re-run lazily without them).
+        Near the goal a last, partial step of the current mode may end the push exactly on the target.
+        The search is bounded by its expansion budget only, so its answer depends on the inputs alone.
         """
         p = self.p
-        modes = self.table.modes
+        tab = self.table
+        modes = tab.modes
         n_modes = len(modes)
         q0 = start.as_tuple()
-        start_ok = self.robot_free(compose_many(q0, self.table.contact)) & self.robot_free(
-            compose_many(q0, self.table.precontact))
+        start_ok = self.robot_free(compose_many(q0, np.vstack([tab.contact, tab.precontact])))
+        start_ok = start_ok[:n_modes] & start_ok[n_modes:]
         if not start_ok.any():
             return PushSearchFailure("no_contact_space", 0)
         if approachable is not None:
             start_ok &= approachable
             if not start_ok.any():
                 return PushSearchFailure("not_approachable", 0)
-        self._geo = self.geodesic_to(goal)
-        budget = min(p.max_expansions, 120 + p.budget_per_metre * start.distance_to(goal))
+        dist0 = start.distance_to(goal)
+        self._geo = self.geodesic_to(goal, limit=GEODESIC_LIMIT_FACTOR * dist0 + GEODESIC_LIMIT_PAD)
+        budget = min(p.max_expansions, 120 + p.budget_per_metre * dist0)
         si, sj = self._cell(start.x, start.y)
         if not math.isfinite(self._geo[si, sj]):
             return PushSearchFailure("unreachable", 0)
-        pre_local = self.table.precontact
         approach_est = np.zeros(n_modes)
         if robot_pose is not None:
-            pre0 = compose_many(q0, pre_local)
+            pre0 = compose_many(q0, tab.precontact)
             approach_est = np.hypot(pre0[:, 0] - robot_pose.x, pre0[:, 1] - robot_pose.y)
+        local_all = tab.expansion_local
+        max_step = float(np.max(np.hypot(tab.motion[:, 0], tab.motion[:, 1])))
+        inv_xy, inv_yaw = 1.0 / p.lattice_xy, 1.0 / p.lattice_yaw
+        faces = [m.face for m in modes]
+        arange = np.arange(n_modes)
 
         def key(q: tuple[float, float, float], m: int) -> tuple[int, int, int, int]:
             face = -1 if m < 0 else m // 3      # states differ by face, not by anchor (fewer duplicates)
-            return (round(q[0] / p.lattice_xy), round(q[1] / p.lattice_xy), round(q[2] / p.lattice_yaw), face)
+            return (round(q[0] * inv_xy), round(q[1] * inv_xy), round(q[2] * inv_yaw), face)
 
         # node: (pose tuple, mode index or -1); parents stored by key
         open_heap: list[tuple[float, float, int, tuple, int]] = []
@@ -274,43 +381,89 @@ class PushSearch:
             expansions += 1
             if expansions > budget:
                 return PushSearchFailure("budget", expansions)
-            nxt = compose_many(q, self.table.motion)                       # (M,3) object poses
+            allp = compose_many(q, local_all)
+            nxt = allp[:n_modes]                                           # (M,3) object poses
             ok = self.box_free(nxt)
+            same = arange == m_prev
+            rob = self._robot_free_where_needed(allp[n_modes:], ok, ok & ~same if m_prev >= 0 else None)
             if m_prev < 0:
-                ok &= start_ok & self.robot_free(compose_many_rows(nxt, self.table.contact))
+                ok &= start_ok & rob[:n_modes]
             else:
                 # switching needs the new mode's contact and pre-contact poses free at q
-                rob = self.robot_free(np.vstack([compose_many_rows(nxt, self.table.contact),
-                                                 compose_many(q, self.table.contact), compose_many(q, pre_local)]))
-                same = np.arange(n_modes) == m_prev
                 ok &= rob[:n_modes] & (same | (rob[n_modes:2 * n_modes] & rob[2 * n_modes:]))
+            if math.hypot(goal.x - q[0], goal.y - q[1]) < max_step + p.pos_tol:
+                partial = self._partial_step(q, m_prev, start_ok, goal)
+                if partial is not None:
+                    mi, qn = partial
+                    cost = self.alpha * math.hypot(qn[0] - q[0], qn[1] - q[1])
+                    if m_prev < 0:
+                        cost += self.gamma * approach_est[mi]
+                    kn = ("partial",) + key(qn, mi)
+                    gn = g + cost
+                    if gn < best_g.get(kn, math.inf):
+                        best_g[kn] = gn
+                        parent[kn] = k
+                        state[kn] = (qn, mi)
+                        counter += 1
+                        heapq.heappush(open_heap, (gn, gn, counter, kn, mi))
             if not ok.any():
                 continue
-            step_len = np.hypot(nxt[:, 0] - q[0], nxt[:, 1] - q[1])
-            for mi in np.flatnonzero(ok):
-                cost = self.alpha * step_len[mi]
+            idx = np.flatnonzero(ok)
+            step_len = np.hypot(nxt[idx, 0] - q[0], nxt[idx, 1] - q[1])
+            h_all = self.heuristic_many(nxt[idx], goal)
+            plausible: dict[str, bool] = {}
+            for mi, sl, hn, qx, qy, qt in zip(idx.tolist(), step_len.tolist(), h_all.tolist(),
+                                              nxt[idx, 0].tolist(), nxt[idx, 1].tolist(), nxt[idx, 2].tolist(),
+                                              strict=True):
+                cost = self.alpha * sl
                 if m_prev < 0:
                     cost += self.gamma * approach_est[mi]
                 elif mi != m_prev:
+                    face = faces[mi]
                     if banned_switches and any(
-                            f == modes[mi].face and math.hypot(q[0] - bx, q[1] - by) < BAN_RADIUS
+                            f == face and math.hypot(q[0] - bx, q[1] - by) < BAN_RADIUS
                             for bx, by, f in banned_switches):
                         continue
-                    if not self.switch_plausible(q, modes[m_prev].face, modes[mi].face):
+                    good = plausible.get(face)
+                    if good is None:
+                        good = plausible[face] = self.switch_plausible(q, faces[m_prev], face)
+                    if not good:
                         continue
-                    cost += self.beta + self.gamma * 1.3 * self.table.switch_distance[m_prev, mi]
-                qn = (float(nxt[mi, 0]), float(nxt[mi, 1]), float(nxt[mi, 2]))
-                kn = key(qn, int(mi))
+                    cost += self.beta + self.gamma * 1.3 * tab.switch_distance[m_prev, mi]
+                qn = (qx, qy, qt)
+                kn = key(qn, mi)
                 gn = g + cost
                 if kn in closed or gn >= best_g.get(kn, math.inf):
                     continue
                 best_g[kn] = gn
                 parent[kn] = k
-                state[kn] = (qn, int(mi))
+                state[kn] = (qn, mi)
                 counter += 1
-                heapq.heappush(open_heap, (gn + p.heuristic_weight * self.heuristic(qn, goal), gn, counter, kn,
-                                           int(mi)))
+                heapq.heappush(open_heap, (gn + p.heuristic_weight * hn, gn, counter, kn, mi))
         return PushSearchFailure("exhausted", expansions)
+
+    def _partial_step(self, q: tuple[float, float, float], m_prev: int, start_ok: np.ndarray, goal: Pose2
+                      ) -> tuple[int, tuple[float, float, float]] | None:
+        """A shorter last step that ends within tolerance of ``goal`` (current mode, or a first mode), the
+        one ending closest; its box and contact poses are checked like a whole step. None if there is none."""
+        tab = self.table
+        cand = [m_prev] if m_prev >= 0 else [int(m) for m in np.flatnonzero(start_ok)]
+        fr = tab.fractions
+        local = (fr[None, :, None] * tab.motion[cand][:, None, :]).reshape(-1, 3)
+        poses = compose_many(q, local)
+        err = np.hypot(poses[:, 0] - goal.x, poses[:, 1] - goal.y)
+        yaw_err = np.abs(np.mod(poses[:, 2] - goal.yaw + math.pi, 2.0 * math.pi) - math.pi)
+        within = np.flatnonzero((err <= self.p.pos_tol) & (yaw_err <= self.p.yaw_tol))
+        if len(within) == 0:
+            return None
+        order = within[np.argsort(err[within], kind="stable")]
+        for k in order[:3].tolist():
+            mi = cand[k // len(fr)]
+            qn = poses[k]
+            if self.box_free(qn[None, :])[0] and self.robot_free(
+                    compose_many(tuple(qn), tab.contact[mi][None, :]))[0]:
+                return mi, (float(qn[0]), float(qn[1]), float(qn[2]))
+        return None
 
     def _reconstruct(self, k: tuple, parent: dict, state: dict, g: float, expansions: int) -> PushPlan:
         chain = []

@@ -48,12 +48,12 @@ class RelocationParams:
     ring_radii: tuple[float, ...] = (0.5, 0.8, 1.1, 1.5, 2.0, 2.6, 3.2)
     ring_spacing: float = 0.35                      # arc distance between candidates on a ring (m)
     yaw_offsets_deg: tuple[float, ...] = (0.0, 25.0, -25.0)
-    max_searches_per_ring: int = 5                 # push searches per ring (best lower bounds first)
+    max_searches_per_ring: int = 3                  # push searches per ring (best lower bounds first)
     max_verified: int = 3                           # feasible candidates collected before ranking
     extra_rings: int = 1                            # rings examined after the first feasible one
     placement_clearance: float = 0.05               # clearance around a placed box (m)
     push: PushSearchParams = field(default_factory=PushSearchParams)
-    nav_time_limit: float = 1.5                     # per sub-query (approach, switch, downstream)
+    nav_time_limit: float = 30.0                    # safety net per sub-query (effort budgets decide)
     switch_retries: int = 1                         # lazy re-searches after an unreachable contact switch
 
 
@@ -157,8 +157,14 @@ class _Planner:
         self.params = params
         self.nav = nav
         self.others = [m for m in world.movable if m.id != obstacle_id]
+        # polygons are rebuilt on every access of ``.polygon``: keep them (with their bounds for a cheap
+        # pre-test) for the thousands of overlap tests of one relocation
+        self._other_polys = [(m.id, m.polygon) for m in self.others]
+        self._fixed_polys = [(f.id, f.polygon) for f in world.fixed]
+        self._other_boxes = [(oid, p, p.bounds) for oid, p in self._other_polys]
+        self._fixed_boxes = [(oid, p, p.bounds) for oid, p in self._fixed_polys]
         self.bounds_poly = world.bounds_polygon
-        polys = [f.polygon for f in world.fixed] + [m.polygon for m in self.others]
+        polys = [p for _, p in self._fixed_polys] + [p for _, p in self._other_polys]
         raster = ObstacleRaster(world.bounds, polys, resolution=0.05)
         pl = world.planner
         self.search = PushSearch(self.box.size, raster, world.robot.footprint, pl.safety_margin,
@@ -214,11 +220,12 @@ class _Planner:
 
     # --- culprit helpers -------------------------------------------------------------------------------
     def movables_hit(self, region: Polygon, skip_self: bool = True) -> tuple[str, ...]:
-        return tuple(m.id for m in self.others if m.polygon.intersection(region).area > OVERLAP_TOLERANCE) \
-            if skip_self else tuple(m.id for m in self.world.movable if m.polygon.intersects(region))
+        if not skip_self:
+            return tuple(m.id for m in self.world.movable if m.polygon.intersects(region))
+        return _overlapping(self._other_boxes, region)
 
     def fixed_hit(self, region: Polygon) -> tuple[str, ...]:
-        return tuple(f.id for f in self.world.fixed if f.polygon.intersection(region).area > OVERLAP_TOLERANCE)
+        return _overlapping(self._fixed_boxes, region)
 
     def robot_region(self, pose: Pose2, grow: float = 0.0) -> Polygon:
         return footprint_polygon(pose, self.world.robot.footprint, self.world.planner.safety_margin + grow)
@@ -359,6 +366,21 @@ class _Planner:
         hit = tuple(m.id for m in down_world.movable if m.id != self.oid
                     and m.polygon.intersection(corridor).area > OVERLAP_TOLERANCE)
         return hit or (self.oid,)
+
+
+def _overlapping(polys: Sequence[tuple[str, Polygon, tuple[float, ...]]], region: Polygon) -> tuple[str, ...]:
+    """Ids of the polygons (id, polygon, bounds) overlapping ``region`` by more than OVERLAP_TOLERANCE
+    (bounds pre-test first)."""
+    if region.is_empty:
+        return ()
+    rx0, ry0, rx1, ry1 = region.bounds
+    out = []
+    for oid, poly, (x0, y0, x1, y1) in polys:
+        if x0 >= rx1 or x1 <= rx0 or y0 >= ry1 or y1 <= ry0:
+            continue
+        if poly.intersects(region) and poly.intersection(region).area > OVERLAP_TOLERANCE:
+            out.append(oid)
+    return tuple(out)
 
 
 def _face_towards(pose: Pose2, target: Pose2) -> str:

@@ -84,14 +84,17 @@ class NavContext:
         """A navigation query for the scene's robot footprint and safety margin."""
         grid = self.grid(world, extra_polygons, tag, allowed)
         limit = self.time_limit if time_limit is None else time_limit
-        rkey = (id(grid), _pose_key(start), _pose_key(goal), limit)
+        # searches are effort-bounded, so the answer does not depend on the time limit (a safety net):
+        # cache by world and endpoints only, and never cache a wall-clock timeout
+        rkey = (id(grid), _pose_key(start), _pose_key(goal))
         cached = self._results.get(rkey)
         if cached is not None and cached[0] is grid:
             return cached[1]
         result = self._query(grid, world, start, goal, limit)
-        if len(self._results) > 4096:
-            self._results.clear()
-        self._results[rkey] = (grid, result)
+        if not is_wall_clock_timeout(result):
+            if len(self._results) > 4096:
+                self._results.clear()
+            self._results[rkey] = (grid, result)
         return result
 
     def _query(self, grid: OccupancyGrid, world: Scene, start: Pose2, goal: Pose2, limit: float) -> NavResult:
@@ -121,6 +124,11 @@ def forbidden_mask(grid: OccupancyGrid, polygons: Sequence[Polygon], allowed: Po
     if allowed is not None:
         mask |= ~shapely.contains_xy(allowed, gx, gy)
     return mask
+
+
+def is_wall_clock_timeout(result: NavResult) -> bool:
+    """A timeout of the wall-clock safety net (depends on machine load), not of an expansion budget."""
+    return result.status == "timeout" and "time limit" in result.reason
 
 
 def _pose_key(p: Pose2) -> tuple[float, float, float]:

@@ -1,0 +1,117 @@
+"""Orientation-aware proof that no path exists: a coarse (x, y, theta) configuration-space flood fill.
+
+The inscribed-disc test (:func:`~namo_bt.planning.grid.centre_connected`) only knows the footprint's width.
+This test also knows its length and heading: configuration cell (i, j, b) (grid cell x heading bin) is
+*possibly free* unless an occupied cell centre lies strictly inside the footprint rectangle at the cell
+centre and bin heading, shrunk by how far any pose of the cell can move a point of the rectangle
+(half a cell diagonal + corner radius x half a bin). Every free pose lies in a possibly free cell, and a
+continuous motion only passes between neighbouring cells (26-neighbourhood, heading wraps), so start and
+goal in different connected components of the possibly free cells prove that no path exists. The maps are
+built once per grid and footprint (FFT dilation per heading bin) and only when a search needs them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+
+from namo_bt.geometry import Pose2
+from namo_bt.planning.grid import EPS, OccupancyGrid
+
+#: Heading bins of the configuration-space maps.
+HEADING_BINS = 64
+
+
+def _dilate(spectrum: np.ndarray, shape: tuple[int, int], kernel: np.ndarray, out_shape: tuple[int, int]
+            ) -> np.ndarray:
+    """Cells whose kernel-shaped neighbourhood contains an occupied cell ('same' size, FFT), given the
+    occupancy's spectrum at the full linear-convolution ``shape``."""
+    full = np.fft.irfft2(spectrum * np.fft.rfft2(kernel, s=shape), s=shape)
+    ry, rx = kernel.shape[0] // 2, kernel.shape[1] // 2
+    return full[ry:ry + out_shape[0], rx:rx + out_shape[1]] > 0.5
+
+
+def possibly_free(grid: OccupancyGrid, footprint: tuple[float, float], margin: float,
+                  bins: int = HEADING_BINS) -> np.ndarray:
+    """(bins, ny, nx) bool: configuration cells that may contain a free pose (a superset, see module doc)."""
+    key = ("_pose_space", float(footprint[0]), float(footprint[1]), float(margin), bins)
+    cached = grid.cache.get(key)
+    if cached is not None:
+        return cached
+    shp = grid.shape_for(footprint, margin)
+    res = grid.resolution
+    half_bin = math.pi / bins
+    shrink = res / math.sqrt(2.0) + shp.corner_radius * 2.0 * math.sin(half_bin / 2.0)
+    a, b = shp.half_length - shrink, shp.half_width - shrink
+    ny, nx = grid.occupied.shape
+    out = np.ones((bins, ny, nx), dtype=bool)
+    if a > 0 and b > 0:
+        r = math.ceil(math.hypot(a, b) / res) + 1
+        occ = np.pad(grid.occupied, r, constant_values=True)     # outside the bounds is blocked
+        shape = (occ.shape[0] + 2 * r, occ.shape[1] + 2 * r)
+        spectrum = np.fft.rfft2(occ.astype(np.float32), s=shape)
+        off = np.arange(-r, r + 1) * res
+        gx, gy = np.meshgrid(off, off)
+        for k in range((bins + 1) // 2):      # a rectangle at yaw + pi is the same rectangle
+            yaw = 2.0 * math.pi * k / bins
+            c, s = math.cos(yaw), math.sin(yaw)
+            lx, ly = c * gx + s * gy, -s * gx + c * gy
+            # kernel[u, v] = 1 where an occupied centre at offset (u, v) lies inside the shrunk rectangle
+            # (centrally symmetric, so the flip of the convolution does not matter)
+            kernel = ((np.abs(lx) < a - EPS) & (np.abs(ly) < b - EPS)).astype(np.float32)
+            out[k] = ~_dilate(spectrum, shape, kernel, occ.shape)[r:r + ny, r:r + nx]
+            if bins % 2 == 0:
+                out[k + bins // 2] = out[k]
+    grid.cache[key] = out
+    return out
+
+
+def _components(free: np.ndarray) -> np.ndarray:
+    """Labels of the 26-connected components of ``free`` with the heading axis (0) wrapping round."""
+    labels, n = ndimage.label(free, structure=np.ones((3, 3, 3), dtype=bool))
+    if n == 0:
+        return labels
+    parent = np.arange(n + 1)
+
+    def find(u: int) -> int:
+        while parent[u] != u:
+            parent[u] = parent[parent[u]]
+            u = parent[u]
+        return u
+
+    first, last = labels[0], labels[-1]
+    # cells of the first and last bins touch when they are 8-neighbours in (i, j)
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            a = first[max(0, di):first.shape[0] + min(0, di), max(0, dj):first.shape[1] + min(0, dj)]
+            b = last[max(0, -di):last.shape[0] + min(0, -di), max(0, -dj):last.shape[1] + min(0, -dj)]
+            both = (a > 0) & (b > 0)
+            for u, v in set(zip(a[both].tolist(), b[both].tolist(), strict=True)):
+                ru, rv = find(u), find(v)
+                if ru != rv:
+                    parent[max(ru, rv)] = min(ru, rv)
+    roots = np.array([find(u) for u in range(n + 1)])
+    return roots[labels]
+
+
+def pose_space_connected(grid: OccupancyGrid, a: Pose2, b: Pose2, footprint: tuple[float, float],
+                         margin: float, bins: int = HEADING_BINS) -> bool:
+    """False only when no collision-free motion can join poses ``a`` and ``b`` (see module docstring)."""
+    key = ("_pose_space_labels", float(footprint[0]), float(footprint[1]), float(margin), bins)
+    labels = grid.cache.get(key)
+    if labels is None:
+        labels = grid.cache[key] = _components(possibly_free(grid, footprint, margin, bins))
+    ny, nx = grid.occupied.shape
+
+    def label(p: Pose2) -> int:
+        i = math.floor((p.y - grid.bounds[1]) / grid.resolution)
+        j = math.floor((p.x - grid.bounds[0]) / grid.resolution)
+        if not (0 <= i < ny and 0 <= j < nx):
+            return 0
+        k = round(p.yaw / (2.0 * math.pi / bins)) % bins
+        return int(labels[k, i, j])
+
+    la, lb = label(a), label(b)
+    return bool(la) and la == lb
