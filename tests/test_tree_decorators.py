@@ -5,7 +5,7 @@ from __future__ import annotations
 import py_trees
 import pytest
 from namo_bt.skills.scripted import LeafScript, RecordingRobot
-from tree_helpers import ManualClock
+from tree_helpers import ALL_SKILLS_SCRIPTED, ManualClock
 
 from namo_bt.bt.executive import Executive
 from namo_bt.bt.loader import load_tree_bytes
@@ -20,7 +20,7 @@ MODEL = b"""<TreeNodesModel>
 
 def run_xml(body: str, script: dict, max_ticks: int = 50, bb: dict | None = None):
     xml = b'<root BTCPP_format="4"><BehaviorTree ID="T">' + body.encode() + b"</BehaviorTree>" + MODEL + b"</root>"
-    tree = load_tree_bytes(xml, "t.xml")
+    tree = load_tree_bytes(xml, "t.xml", substitution=ALL_SKILLS_SCRIPTED)
     clock = ManualClock()
     ex = Executive(tree, robot=RecordingRobot(), script=LeafScript(script), clock=clock, sleep=clock.sleep,
                    period_s=0.1, blackboard=bb)

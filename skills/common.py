@@ -1,0 +1,131 @@
+"""Shared machinery of the real robot skill leaves: the per-tick goal, the pushing context, the controller.
+
+A skill leaf's goal is a :class:`PhaseGoal`: it holds one phase of :mod:`namo_bt.skills.push_executor`
+(or a path follower) and, on each ``poll``, feeds the newest observation to it and sends the command it
+returns for one control period (a lock-step ``step`` or a real-time command), so ``update()`` never
+blocks. The leaves of one relocation (Approach, MakeContact, PushWithSwitching, SwitchContact, Retreat)
+share a :class:`~namo_bt.skills.push_executor.PushTask` kept on the robot link, so the controller state
+and the switch count carry over from leaf to leaf.
+
+Set-up: ``tree.setup(robot=BackendLink(client, scene), controller="analytic"|"learned",
+push_config=PushConfig(...))``; ``controller`` and ``push_config`` are optional. The scene may instead come
+from the ``scene`` blackboard key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any, Protocol
+
+import py_trees
+from namo_bt.skills.base import SkillBehaviour
+from namo_bt.skills.link import Observation
+from namo_bt.skills.push_executor import FAILURE, RUNNING, SUCCESS, PhaseTick, PushConfig, PushTask
+from py_trees.common import Status
+
+from namo_bt.bt import keys as K
+from namo_bt.contact import ContactMode
+from namo_bt.control.factory import make_controller
+from namo_bt.control.interface import WholeBodyController
+from namo_bt.scene import Scene
+from namo_bt.transport.client import BackendError
+from namo_bt.transport.messages import Command
+
+_STATUS = {RUNNING: Status.RUNNING, SUCCESS: Status.SUCCESS, FAILURE: Status.FAILURE}
+
+
+class Phase(Protocol):
+    def tick(self, obs: Observation) -> PhaseTick: ...
+
+
+@dataclass
+class PhaseGoal:
+    """A running skill goal: one phase driven tick by tick; ``cancel`` stops it (zero command follows)."""
+
+    node: str
+    phase: Phase
+    cancelled: bool = False
+    last: PhaseTick | None = None
+
+    def cancel(self) -> None:
+        self.cancelled = True
+        cancel = getattr(self.phase, "cancel", None)
+        if callable(cancel):
+            cancel()
+
+
+@dataclass
+class SkillContext:
+    """Pushing state shared by the leaves of the current relocation (kept on the robot link)."""
+
+    task: PushTask
+    mode: ContactMode | None = None
+    history: list[str] = field(default_factory=list)
+
+
+def blackboard_scene() -> Scene | None:
+    try:
+        return py_trees.blackboard.Blackboard.get(K.SCENE)
+    except KeyError:
+        return None
+
+
+class RobotSkill(SkillBehaviour):
+    """Base of the real skill leaves: a phase per activation, one command per tick."""
+
+    def on_setup(self, **kwargs: Any) -> None:
+        robot = self.robot
+        if not hasattr(robot, "exchange") or not hasattr(robot, "sense"):
+            raise TypeError(f"skill {self.name} needs a BackendLink as the robot (got {type(robot).__name__})")
+        self.controller_spec = kwargs.get("controller") or getattr(robot, "controller_name", None) or "analytic"
+        self.push_config: PushConfig = kwargs.get("push_config") or getattr(robot, "push_config", None) \
+            or PushConfig()
+
+    # -- shared context --------------------------------------------------------------------------
+    def scene(self) -> Scene:
+        scene = getattr(self.robot, "scene", None) or blackboard_scene()
+        if scene is None:
+            raise BackendError(f"{self.name}: no scene (BackendLink(scene=...) or the 'scene' blackboard key)")
+        return scene
+
+    def make_controller(self) -> WholeBodyController:
+        spec = self.controller_spec
+        return make_controller(spec) if isinstance(spec, str) else spec
+
+    def context(self, box_id: str) -> SkillContext:
+        """The pushing context of ``box_id`` (created on first use, replaced when the box changes)."""
+        robot = self.robot
+        ctx: SkillContext | None = getattr(robot, "skill_context", None)
+        if ctx is None or ctx.task.box_id != box_id:
+            config = replace(self.push_config, control_dt=float(getattr(robot, "control_period", 0.02)))
+            task = PushTask(self.scene(), box_id, self.make_controller(), config)
+            ctx = SkillContext(task)
+            robot.skill_context = ctx  # type: ignore[union-attr]
+        return ctx
+
+    def observation(self) -> Observation:
+        return self.robot.last or self.robot.sense()  # type: ignore[union-attr]
+
+    # -- SkillBehaviour hooks --------------------------------------------------------------------
+    def make_phase(self, obs: Observation) -> Phase:
+        raise NotImplementedError
+
+    def on_success(self, goal: PhaseGoal) -> None:
+        """Write output ports (subclasses)."""
+
+    def start_goal(self) -> PhaseGoal:
+        return PhaseGoal(self.name, self.make_phase(self.observation()))
+
+    def poll_goal(self, goal: PhaseGoal) -> Status:
+        if goal.cancelled:
+            return Status.FAILURE
+        obs = self.observation()
+        out = goal.phase.tick(obs)
+        goal.last = out
+        command = out.command if out.status == RUNNING else Command(0.0, 0.0, out.command.arm)
+        self.robot.exchange(command)  # type: ignore[union-attr]
+        self.feedback_message = out.reason
+        status = _STATUS[out.status]
+        if status == Status.SUCCESS:
+            self.on_success(goal)
+        return status

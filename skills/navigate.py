@@ -1,0 +1,82 @@
+"""``Navigate`` leaf: drive the base to the end of the route (or to ``goal``) collision-free.
+
+The route in the blackboard was planned from the robot's start in the world after all relocations; the
+robot is elsewhere by the time it navigates, so the leaf plans afresh from the measured base pose to the
+route's last pose in the *observed* world (every box at its observed pose) and follows that path. If the
+planner finds nothing, it follows the given route from its nearest pose instead.
+SUCCESS: within the port tolerances of the goal. FAILURE: no route at all, or the base stalled.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import Future
+
+from namo_bt.skills.common import RobotSkill, blackboard_scene
+from namo_bt.skills.drive import FollowParams, PathFollower
+from namo_bt.skills.link import Observation, observed_scene
+from namo_bt.skills.push_executor import _PLANNER_POOL, FAILURE, SUCCESS, PhaseTick, stow_command
+
+from namo_bt.geometry import Pose2
+from namo_bt.planning.grid import OccupancyGrid
+from namo_bt.planning.navigation import plan_path
+from namo_bt.scene import Scene
+
+
+class NavigatePhase:
+    """Plan (in a worker thread) and follow a path to ``goal``."""
+
+    def __init__(self, scene: Scene, goal: Pose2, route: list[Pose2], position_tolerance: float,
+                 yaw_tolerance: float, margin: float = 0.05, time_limit: float = 2.0) -> None:
+        self.scene, self.goal, self.route = scene, goal, list(route)
+        self.params = FollowParams(position_tolerance=position_tolerance, yaw_tolerance=yaw_tolerance)
+        self.margin, self.time_limit = margin, time_limit
+        self.follower: PathFollower | None = None
+        self._future: Future | None = None
+
+    def cancel(self) -> None:
+        if self._future is not None:
+            self._future.cancel()
+
+    def _plan(self, world: Scene, start: Pose2) -> list[Pose2]:
+        grid = OccupancyGrid.from_scene(world)
+        for margin in (self.margin, 0.0):
+            res = plan_path(grid, start, self.goal, world.robot.footprint, margin, time_limit=self.time_limit)
+            if res.ok:
+                return res.path
+        if self.route:
+            nearest = min(range(len(self.route)), key=lambda i: self.route[i].distance_to(start))
+            return [start, *self.route[nearest:]]
+        return []
+
+    def tick(self, obs: Observation) -> PhaseTick:
+        if self.follower is None:
+            if self._future is None:
+                self._future = _PLANNER_POOL.submit(self._plan, observed_scene(self.scene, obs), obs.base)
+            if not self._future.done():
+                return PhaseTick(stow_command())
+            path = self._future.result()
+            if not path:
+                return PhaseTick(stow_command(), FAILURE, "no path to the navigation goal")
+            self.follower = PathFollower(path, self.params)
+        step = self.follower.command(obs.base)
+        if step.done:
+            return PhaseTick(stow_command(), SUCCESS, "at the goal")
+        if self.follower.stalled(obs.time, obs.base):
+            return PhaseTick(stow_command(), FAILURE, "navigation stalled (blocked?)")
+        return PhaseTick(stow_command(step.left, step.right))
+
+
+class NavigateSkill(RobotSkill):
+    """Follow the route to its end."""
+
+    def make_phase(self, obs: Observation) -> NavigatePhase:
+        route = list(self.ports.get("route") or [])
+        goal = route[-1] if route else self.ports.get("goal")
+        if goal is None:
+            raise ValueError(f"{self.name}: neither a route nor a goal on the blackboard")
+        scene = getattr(self.robot, "scene", None) or blackboard_scene()
+        if scene is None:
+            raise ValueError(f"{self.name}: no scene to plan in")
+        return NavigatePhase(scene, goal, route, float(self.ports.get("position_tolerance_m", 0.10)),
+                             math.radians(float(self.ports.get("yaw_tolerance_deg", 10.0))))

@@ -1,0 +1,174 @@
+"""The real skill leaves inside the mission's trees, against a spawned PyBullet backend over Zenoh.
+
+The ``Relocate`` subtree of ``trees/mission.xml`` (Approach, MakeContact, PushWithSwitching, Retreat) runs
+with the default registry, where ``namo_bt.skills.robot`` makes the real skills the default
+implementations; ``Navigate`` runs from a one-leaf tree. Preempting a running push cancels it and
+commands zero track speed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from namo_bt.skills.link import BackendLink
+
+from namo_bt.bt.executive import Executive
+from namo_bt.bt.loader import load_tree, load_tree_bytes
+from namo_bt.bt.registry import default_registry
+from namo_bt.contact import ContactMode
+from namo_bt.geometry import Pose2
+from namo_bt.planning.relocation import Relocation
+from namo_bt.scene import scene_from_dict
+from namo_bt.transport.spawn import spawn_backend
+
+SCENE = {
+    "name": "skills-tree-test",
+    "bounds": [0.0, 0.0, 10.0, 6.0],
+    "robot": {"footprint": [0.9, 0.6], "start": [1.5, 3.0, 0.0], "goal": [8.0, 3.0, 0.0]},
+    "fixed": [],
+    "movable": [{"id": "o1", "center": [3.0, 3.0], "size": [0.6, 0.6, 0.5], "yaw": 0.0, "mass": 20.0,
+                 "friction": 0.5}],
+}
+
+
+@pytest.fixture(scope="module")
+def backend():
+    with spawn_backend(SCENE, timeout=90) as proc:
+        yield proc
+        assert proc.running(), proc.log_tail()
+
+
+@pytest.fixture
+def link(backend):
+    with backend.client() as client:
+        assert client.wait_for_backend(20)
+        client.load_scene(SCENE)
+        yield BackendLink(client, scene_from_dict(SCENE))
+
+
+def relocation(target: Pose2) -> Relocation:
+    start = Pose2(3.0, 3.0, 0.0)
+    return Relocation(obstacle="o1", start=start, target=target, push_path=[start, target],
+                      modes=[ContactMode("back", "C")], switches=0, L_o=start.distance_to(target), L_r=0.4,
+                      J_man=0.0, approach_pose=Pose2(2.08, 3.0, 0.0), robot_after=Pose2(3.0, 3.0, 0.0))
+
+
+def executive(tree, link: BackendLink, **blackboard) -> Executive:
+    return Executive(tree, robot=link, sleep=lambda _dt: None, period_s=0.0, blackboard=blackboard)
+
+
+def test_real_skills_are_the_registry_defaults():
+    registry = default_registry()
+    for node in ("Approach", "MakeContact", "PushWithSwitching", "SwitchContact", "Retreat", "Navigate",
+                 "ObserveWorld"):
+        assert registry.defaults[node] == "robot", node
+        assert "scripted" in registry.implementation_names(node)
+
+
+def test_relocate_subtree_pushes_the_box_to_its_target_and_retreats(link):
+    target = Pose2(4.2, 3.0, 0.0)
+    tree = load_tree("mission", main_tree="Relocate")
+    ex = executive(tree, link, relocation=relocation(target), contact_mode=None)
+    outcome = ex.run(max_ticks=3000)
+    assert outcome.success, outcome
+    box = link.sense().boxes["o1"]
+    assert box.distance_to(target) <= 0.08, box
+    assert abs(math.degrees(box.yaw - target.yaw)) <= 6.0, box
+    import py_trees
+
+    assert py_trees.blackboard.Blackboard.get("contact_mode") is None       # cleared by Retreat
+    robot = link.sense()
+    assert "o1" not in robot.state.contacts
+    assert link.skill_context.task.box_id == "o1"
+
+
+def test_preempting_a_push_cancels_it_and_stops_the_tracks(link):
+    tree = load_tree("mission", main_tree="Relocate")
+    ex = executive(tree, link, relocation=relocation(Pose2(5.0, 3.0, 0.0)), contact_mode=None)
+    pushing = False
+    for _ in range(1500):
+        ex.tick()
+        node = tree.find("Push")[0].behaviour
+        if node.status.name == "RUNNING" and link.last is not None and link.last.state.tracks_cmd[0] > 0.05:
+            pushing = True
+            break
+    assert pushing, "the push never started"
+    ex.preempt("test")
+    outcome = ex.run(max_ticks=5)
+    assert outcome.status == "PREEMPTED"
+    state = link.client.latest_state()
+    assert state.tracks_cmd == (0.0, 0.0), state.tracks_cmd
+
+
+NAV_TREE = b"""<?xml version="1.0"?>
+<root BTCPP_format="4" main_tree_to_execute="Nav">
+  <BehaviorTree ID="Nav">
+    <Navigate name="Navigate" route="{route}" goal="{goal}" position_tolerance_m="0.10" yaw_tolerance_deg="10"/>
+  </BehaviorTree>
+  <TreeNodesModel>
+    <Action ID="Navigate">
+      <input_port name="route" type="list[Pose2]"/>
+      <input_port name="goal" type="Pose2"/>
+      <input_port name="position_tolerance_m" type="float" default="0.10"/>
+      <input_port name="yaw_tolerance_deg" type="float" default="10.0"/>
+    </Action>
+  </TreeNodesModel>
+</root>
+"""
+
+
+def test_navigate_drives_around_the_box_to_the_goal(link):
+    goal = Pose2(4.6, 3.0, 0.0)                      # straight through the box: the path must go around it
+    tree = load_tree_bytes(NAV_TREE, "nav.xml")
+    ex = executive(tree, link, route=[], goal=goal)
+    outcome = ex.run(max_ticks=3000)
+    assert outcome.success, outcome
+    obs = link.sense()
+    assert obs.base.distance_to(goal) <= 0.10
+    assert obs.boxes["o1"].distance_to(Pose2(3.0, 3.0)) < 0.05, "navigation pushed the box"
+
+
+SWITCH_TREE = b"""<?xml version="1.0"?>
+<root BTCPP_format="4" main_tree_to_execute="Switch">
+  <BehaviorTree ID="Switch">
+    <Sequence name="ContactThenSwitch">
+      <Approach name="Approach" relocation="{relocation}"/>
+      <MakeContact name="MakeContact" relocation="{relocation}" contact_mode="{contact_mode}"/>
+      <SwitchContact name="SwitchContact" relocation="{relocation}" contact_mode="{contact_mode}"/>
+    </Sequence>
+  </BehaviorTree>
+  <TreeNodesModel>
+    <Action ID="Approach">
+      <input_port name="relocation" type="Relocation"/>
+      <input_port name="position_tolerance_m" type="float" default="0.05"/>
+    </Action>
+    <Action ID="MakeContact">
+      <input_port name="relocation" type="Relocation"/>
+      <output_port name="contact_mode" type="ContactMode"/>
+    </Action>
+    <Action ID="SwitchContact">
+      <input_port name="relocation" type="Relocation"/>
+      <inout_port name="contact_mode" type="ContactMode"/>
+    </Action>
+  </TreeNodesModel>
+</root>
+"""
+
+
+def test_switch_contact_leaf_moves_the_pad_to_the_next_planned_face_without_touching_the_box(link):
+    reloc = relocation(Pose2(3.0, 4.2, 0.0))
+    reloc.modes = [ContactMode("back", "C"), ContactMode("right", "C")]
+    tree = load_tree_bytes(SWITCH_TREE, "switch.xml")
+    ex = executive(tree, link, relocation=reloc, contact_mode=None)
+    outcome = ex.run(max_ticks=3000)
+    assert outcome.success, outcome
+    import py_trees
+
+    assert py_trees.blackboard.Blackboard.get("contact_mode") == ContactMode("right", "C")
+    obs = link.sense()
+    assert "o1" in obs.state.contacts
+    box = obs.boxes["o1"]
+    assert box.distance_to(Pose2(3.0, 3.0)) < 0.10, box
+    # the base now faces the right face (+y in the world for an unrotated box)
+    assert abs(math.degrees(obs.base.yaw) - 90.0) < 15.0, obs.base
