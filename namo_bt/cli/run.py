@@ -1,0 +1,76 @@
+"""`namo-bt run SCENE`: plan and execute a NAMO mission against a backend, then report.
+
+Starts the embedded PyBullet backend as a child process on loopback Zenoh (lock-step unless
+``--realtime``) or uses ``--connect ENDPOINT``; writes ``report.json``, ``plan.png``, ``run.png``,
+``run.gif``, ``tree.jsonl`` (replay with `namo-bt replay`) and ``trajectory.json`` into ``--out``.
+Exit codes: 0 mission succeeded, 1 mission failed (reason printed and in the report), 2 bad input or
+backend unreachable, 130 / 143 stopped by Ctrl-C / SIGTERM (partial report written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import threading
+from pathlib import Path
+
+from namo_bt.cli.tree import add_substitution_arguments, substitution_from_args
+from namo_bt.mission import CONTROLLERS, PLANNERS, PUSHERS, MissionConfig, run_mission
+from namo_bt.world_source import PERCEPTION_MODES
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", metavar="SCENE", help="built-in scene name (e.g. paper-scene-1) or a scene YAML file")
+    parser.add_argument("--report", metavar="FILE.json", help="also write the report to FILE.json")
+    parser.add_argument("--out", metavar="DIR", help="output directory (default runs/<scene>-<timestamp>/)")
+    parser.add_argument("--connect", metavar="ENDPOINT",
+                        help="use the backend running at ENDPOINT (e.g. tcp/127.0.0.1:7447) instead of starting one")
+    parser.add_argument("--realtime", action="store_true", help="run the started simulator in real time (default lock-step)")
+    parser.add_argument("--controller", choices=CONTROLLERS, default="analytic",
+                        help="whole-body controller of the pushing skills (default analytic)")
+    parser.add_argument("--pusher", choices=PUSHERS, default="lcr",
+                        help="pushing method: lcr (arm, L/C/R anchors; default), center (arm, centre anchor only), "
+                             "body (no arm: the base front pushes)")
+    parser.add_argument("--hypothesis", metavar="LABEL",
+                        help="execute this hypothesis (e.g. NAMO-B) when it is feasible instead of the cheapest")
+    parser.add_argument("--perception", choices=PERCEPTION_MODES, default="ground-truth",
+                        help="box poses from the backend (ground-truth) or from AprilTags in camera images")
+    parser.add_argument("--planner", choices=PLANNERS, default="hybrid-astar", help="navigation planner (default hybrid-astar)")
+    parser.add_argument("--seed", type=int, default=0, help="planner and simulator seed (default 0)")
+    parser.add_argument("--no-dependency-expansion", action="store_true",
+                        help="never try auxiliary relocations (the LLM fallback branch fails at once)")
+    parser.add_argument("--timeout", type=float, metavar="S", help="stop the mission after S wall-clock seconds")
+    parser.add_argument("--robot", default="namo", help="robot name in the key space namo/<robot>/... (default namo)")
+    parser.add_argument("--no-pictures", action="store_true", help="skip plan.png, run.png and run.gif")
+    parser.add_argument("--no-gif", action="store_true", help="skip the run.gif animation")
+    parser.add_argument("--verbose", "-v", action="store_true", help="show the live tree view instead of the status line")
+    parser.add_argument("--quiet", "-q", action="store_true", help="no progress output, only the summary")
+    add_substitution_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    config = MissionConfig(
+        scene=args.scene, out_dir=Path(args.out) if args.out else None,
+        report_path=Path(args.report) if args.report else None, connect=args.connect, realtime=args.realtime,
+        controller=args.controller, pusher=args.pusher, hypothesis=args.hypothesis, perception=args.perception, planner=args.planner, seed=args.seed,
+        substitution=substitution_from_args(args), dependency_expansion=not args.no_dependency_expansion,
+        timeout_s=args.timeout, robot=args.robot, quiet=args.quiet, verbose=args.verbose,
+        pictures=not args.no_pictures, animation=not (args.no_pictures or args.no_gif),
+    )
+    report = run_mission(config)
+    print(report.summary())
+    print(f"report: {report.files.get('report')}")
+    if not report.success:
+        print(f"namo-bt run: mission {report.status.lower()}: {report.reason}", file=sys.stderr)
+    if report.status in ("PREEMPTED", "LIMIT") and _busy_workers():
+        # a planner call abandoned by the halted tree is still computing in a worker thread; the
+        # interpreter would wait for it at exit. Everything is written and the backend is down: leave now.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(report.exit_code)
+    return report.exit_code
+
+
+def _busy_workers() -> bool:
+    return any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread())

@@ -1,0 +1,170 @@
+"""Pictures of a mission run: the plan (``plan.png``), the executed trajectories (``run.png``), and an
+animation (``run.gif``).
+
+``run.png`` is a top-down view: fixed obstacles grey; each box at its initial pose (light, dotted), its
+planned target (dashed red) and its final pose (solid orange), with the path its centre took; the
+planned robot route thin blue, the executed robot path solid blue with a footprint every metre; start
+(green) and goal (red) footprints. ``run.gif`` replays the run: robot footprint and boxes moving, trails
+behind them, backend time in the title.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.patches import Polygon as MplPolygon  # noqa: E402
+
+from namo_bt.geometry import Pose2, footprint_polygon  # noqa: E402
+from namo_bt.scene import Scene  # noqa: E402
+from namo_bt.world_source import Trajectory  # noqa: E402
+
+ROBOT_COLOR = "#1d4ed8"
+BOX_COLOR = "#f4a261"
+TARGET_COLOR = "#e76f51"
+
+
+def plot_first_plan(plan: Any, path: str | Path) -> bool:
+    """``plan.png``: the planner's own figure (one panel per hypothesis)."""
+    from namo_bt.planning.plot import plot_plan
+
+    plot_plan(plan, path)
+    return True
+
+
+def _patch(ax: Any, poly: Any, **kw: Any) -> Any:
+    patch = MplPolygon(list(poly.exterior.coords), closed=True, **kw)
+    ax.add_patch(patch)
+    return patch
+
+
+def _frame_axes(ax: Any, scene: Scene) -> None:
+    xmin, ymin, xmax, ymax = scene.bounds
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.add_patch(plt.Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, fill=False, ec="black", lw=1.0))
+    for f in scene.fixed:
+        _patch(ax, f.polygon, fc="0.35", ec="0.2", lw=0.5)
+    ax.tick_params(labelsize=7)
+
+
+def _targets(plans: list[Any]) -> dict[str, Pose2]:
+    out: dict[str, Pose2] = {}
+    for plan in plans:
+        hyp = plan.selected_hypothesis
+        for rel in getattr(hyp, "relocations", None) or []:
+            out[rel.obstacle] = rel.target
+    return out
+
+
+def _route(plans: list[Any]) -> list[Pose2]:
+    for plan in reversed(plans):
+        hyp = plan.selected_hypothesis
+        if hyp is not None and hyp.route:
+            return list(hyp.route)
+    return []
+
+
+def _pose_marker(ax: Any, scene: Scene, pose: Pose2, color: str, **kw: Any) -> None:
+    _patch(ax, footprint_polygon(pose, scene.robot.footprint), fill=False, ec=color, lw=1.2, **kw)
+    ax.arrow(pose.x, pose.y, 0.4 * math.cos(pose.yaw), 0.4 * math.sin(pose.yaw), head_width=0.12, color=color)
+
+
+def draw_run(scene: Scene, traj: Trajectory, report: Any, plans: list[Any], path: str | Path) -> Path:
+    """``run.png``: plan and executed trajectories, top-down."""
+    xmin, ymin, xmax, ymax = scene.bounds
+    aspect = (ymax - ymin) / max(xmax - xmin, 1e-6)
+    fig, ax = plt.subplots(figsize=(8.0, 8.0 * aspect + 0.9))
+    _frame_axes(ax, scene)
+    targets = _targets(plans)
+    for box in scene.movable:
+        _patch(ax, box.polygon, fc=BOX_COLOR + "40", ec="#9c4a1a", ls=":", lw=0.8)
+        if box.id in targets:
+            _patch(ax, box.polygon_at(targets[box.id]), fill=False, ec=TARGET_COLOR, ls="--", lw=1.2, zorder=4)
+        track = traj.boxes.get(box.id) or []
+        if track:
+            ax.plot([p.x for p in track], [p.y for p in track], color="#9c4a1a", lw=1.0, zorder=5)
+            _patch(ax, box.polygon_at(track[-1]), fc=BOX_COLOR, ec="#9c4a1a", lw=1.0, zorder=6)
+            ax.text(track[-1].x, track[-1].y, box.id, ha="center", va="center", fontsize=7, zorder=7)
+    route = _route(plans)
+    if route:
+        ax.plot([p.x for p in route], [p.y for p in route], color=ROBOT_COLOR, lw=0.8, ls="--", alpha=0.6,
+                label="planned route")
+    if traj.robot:
+        ax.plot([p.x for p in traj.robot], [p.y for p in traj.robot], color=ROBOT_COLOR, lw=1.6,
+                label="robot (executed)")
+        travelled, last = 0.0, traj.robot[0]
+        for pose in traj.robot[1:]:
+            travelled += pose.distance_to(last)
+            last = pose
+            if travelled >= 1.0:
+                travelled = 0.0
+                _patch(ax, footprint_polygon(pose, scene.robot.footprint), fill=False, ec=ROBOT_COLOR, lw=0.4,
+                       alpha=0.5)
+    _pose_marker(ax, scene, scene.robot.start, "#16a34a")
+    _pose_marker(ax, scene, scene.robot.goal, "#dc2626")
+    if traj.robot:
+        _pose_marker(ax, scene, traj.robot[-1], ROBOT_COLOR)
+    verdict = "SUCCESS" if report.success else f"{report.status}"
+    err = "" if report.goal_error_m is None else f", goal error {report.goal_error_m:.2f} m"
+    ax.set_title(f"{scene.name}: {verdict}{err}, sim {report.sim_time_s:.1f} s, "
+                 f"replans {report.replans}, switches {report.contact_switches}", fontsize=9)
+    if not report.success and report.reason:
+        ax.text(0.5, 0.01, report.reason[:110], transform=ax.transAxes, ha="center", fontsize=6, color="#b91c1c")
+    ax.legend(loc="upper right", fontsize=7)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def animate_run(scene: Scene, traj: Trajectory, plans: list[Any], path: str | Path, frames: int = 60,
+                fps: int = 8) -> Path:
+    """``run.gif``: the run replayed in about ``frames`` frames."""
+    import imageio.v2 as imageio
+    import numpy as np
+
+    n = len(traj)
+    idx = sorted({round(i * (n - 1) / max(1, frames - 1)) for i in range(frames)}) if n > 1 else [0]
+    xmin, ymin, xmax, ymax = scene.bounds
+    aspect = (ymax - ymin) / max(xmax - xmin, 1e-6)
+    fig, ax = plt.subplots(figsize=(6.0, 6.0 * aspect + 0.6), dpi=70)
+    _frame_axes(ax, scene)
+    targets = _targets(plans)
+    for box in scene.movable:
+        _patch(ax, box.polygon, fc=BOX_COLOR + "30", ec="#9c4a1a", ls=":", lw=0.6)
+        if box.id in targets:
+            _patch(ax, box.polygon_at(targets[box.id]), fill=False, ec=TARGET_COLOR, ls="--", lw=1.0)
+    _pose_marker(ax, scene, scene.robot.goal, "#dc2626")
+    trail, = ax.plot([], [], color=ROBOT_COLOR, lw=1.2)
+    dynamic: list[Any] = []
+    images = []
+    for i in idx:
+        for artist in dynamic:
+            artist.remove()
+        dynamic = []
+        trail.set_data([p.x for p in traj.robot[: i + 1]], [p.y for p in traj.robot[: i + 1]])
+        for box in scene.movable:
+            pose = traj.box_at(box.id, i)
+            if pose is not None:
+                dynamic.append(_patch(ax, box.polygon_at(pose), fc=BOX_COLOR, ec="#9c4a1a", lw=0.8))
+        dynamic.append(_patch(ax, footprint_polygon(traj.robot[i], scene.robot.footprint), fc=ROBOT_COLOR + "80",
+                              ec=ROBOT_COLOR, lw=1.0))
+        ax.set_title(f"{scene.name}  t = {traj.times[i] - traj.times[0]:5.1f} s", fontsize=9)
+        fig.canvas.draw()
+        buf = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
+        images.append(buf)
+    plt.close(fig)
+    out = Path(path)
+    durations = [1.0 / fps] * len(images)
+    if durations:
+        durations[-1] = 2.0
+    imageio.mimsave(out, images, duration=durations, loop=0)
+    return out

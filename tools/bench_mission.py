@@ -1,0 +1,107 @@
+"""Mission benchmark: `namo-bt run` on every built-in scene, plus the paper's Fig. 8 comparison.
+
+Per scene (spawned lock-step PyBullet backend, default options): success, executed hypothesis, sim time,
+wall time, replans, contact switches, goal error. Fig. 8 (Simulation Scene 2): discrete-contact pushing
+(L/C/R arm contact) executes the cheaper NAMO-A; robot-body pushing (no arm) is run on the same plan, then
+on the longer NAMO-B, with completion (sim) times. Every run's full output (report.json, pictures, tree
+log) lands in ``--out``.
+
+    .venv/bin/python tools/bench_mission.py [--scenes a,b] [--skip-fig8] [--markdown FILE.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from namo_bt.mission import Mission, MissionConfig
+from namo_bt.report import MissionReport
+from namo_bt.scene import builtin_scene_names
+
+FIG8_SCENE = "paper-scene-2"
+FIG8_RUNS = (("lcr", None, "discrete contact (L/C/R), planner's choice"),
+             ("body", None, "robot-body pushing, planner's choice"),
+             ("body", "NAMO-B", "robot-body pushing, NAMO-B forced"))
+
+
+def run_one(scene: str, out: Path, *, controller: str, pusher: str = "lcr", hypothesis: str | None = None,
+            timeout_s: float, pictures: bool) -> MissionReport:
+    print(f"[bench] {scene} (pusher {pusher}{', ' + hypothesis if hypothesis else ''}) ...", file=sys.stderr,
+          flush=True)
+    config = MissionConfig(scene=scene, out_dir=out, controller=controller, pusher=pusher, hypothesis=hypothesis,
+                           quiet=True, pictures=pictures, animation=False, timeout_s=timeout_s)
+    report = Mission(config).run()
+    if report.exit_code in (130, 143):              # Ctrl-C / SIGTERM: stop the whole benchmark
+        raise SystemExit(report.exit_code)
+    print(f"[bench]   {'ok' if report.success else report.status + ': ' + report.reason[:160]}", file=sys.stderr,
+          flush=True)
+    return report
+
+
+def _f(v: float | None, fmt: str = ".1f") -> str:
+    return "-" if v is None else f"{v:{fmt}}"
+
+
+def scene_table(reports: list[MissionReport]) -> str:
+    lines = ["| scene | success | executed hypothesis (plans) | sim time s | wall time s | replans | contact switches "
+             "| goal error m / deg |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in reports:
+        hyp = (r.hypothesis or {}).get("label", "-")
+        history = " → ".join(r.plan_history) if len(r.plan_history) > 1 else hyp
+        lines.append(f"| {r.scene} | {'yes' if r.success else 'NO'} | {history} | {_f(r.sim_time_s)} | "
+                     f"{_f(r.wall_time_s)} | {r.replans} | {r.contact_switches} | "
+                     f"{_f(r.goal_error_m, '.2f')} / {_f(r.goal_error_deg, '.0f')} |")
+    return "\n".join(lines)
+
+
+def fig8_table(rows: list[tuple[str, MissionReport]]) -> str:
+    lines = ["| pushing | executed hypothesis (plans) | success | completion (sim) s | wall s | replans | "
+             "contact switches | why it failed |",
+             "|---|---|---|---|---|---|---|---|"]
+    for label, r in rows:
+        history = " → ".join(r.plan_history) or "-"
+        why = "" if r.success else r.reason.replace("|", "/")[:140]
+        lines.append(f"| {label} | {history} | {'yes' if r.success else 'NO'} | "
+                     f"{_f(r.sim_time_s) if r.success else '-'} | {_f(r.wall_time_s)} | {r.replans} | "
+                     f"{r.contact_switches} | {why} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", help="comma-separated scene names (default: every built-in scene)")
+    ap.add_argument("--skip-scenes", action="store_true", help="only the Fig. 8 comparison")
+    ap.add_argument("--skip-fig8", action="store_true", help="no Fig. 8 comparison")
+    ap.add_argument("--controller", default="analytic", choices=("analytic", "learned"))
+    ap.add_argument("--timeout", type=float, default=900.0, help="wall-clock limit per mission (s)")
+    ap.add_argument("--out", default="runs/bench-mission", help="output directory (one sub-directory per run)")
+    ap.add_argument("--no-pictures", action="store_true")
+    ap.add_argument("--markdown", metavar="FILE.md", help="also write the tables to FILE.md")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    scenes = args.scenes.split(",") if args.scenes else builtin_scene_names()
+    t0 = time.monotonic()
+    parts = []
+    if not args.skip_scenes:
+        reports = [run_one(s, out / s, controller=args.controller, timeout_s=args.timeout,
+                           pictures=not args.no_pictures) for s in scenes]
+        parts.append(f"### Built-in scenes (controller {args.controller}, lock-step PyBullet)\n\n" + scene_table(reports))
+    if not args.skip_fig8:
+        rows = []
+        for pusher, hyp, label in FIG8_RUNS:
+            name = f"fig8-{pusher}-{hyp or 'auto'}"
+            rows.append((label, run_one(FIG8_SCENE, out / name, controller=args.controller, pusher=pusher,
+                                        hypothesis=hyp, timeout_s=args.timeout, pictures=not args.no_pictures)))
+        parts.append(f"### Fig. 8: {FIG8_SCENE}, discrete contact vs robot-body pushing\n\n" + fig8_table(rows))
+    text = "\n\n".join(parts) + f"\n\n(total wall time {time.monotonic() - t0:.0f} s)\n"
+    print(text)
+    if args.markdown:
+        Path(args.markdown).write_text(text, encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
