@@ -69,7 +69,8 @@ class CameraMount:
 
     @property
     def intrinsics(self) -> tuple[float, float, float, float]:
-        """(fx, fy, cx, cy) in pixels."""
+        """Nominal (fx, fy, cx, cy) in pixels. PyBullet's tiny renderer puts the principal point half a
+        pixel off, at (W/2 + 0.5, H/2 - 0.5): use ``namo_bt.sim.tags.intrinsics_for`` for simulated images."""
         f = self.focal_px
         return (f, f, self.width / 2.0, self.height / 2.0)
 

@@ -45,7 +45,7 @@ from namo_bt.control.analytic import AnalyticControllerParams, AnalyticWholeBody
 from namo_bt.control.ik import nominal_push_posture
 from namo_bt.control.interface import ControlInput, WholeBodyController
 from namo_bt.geometry import Pose2, footprint_polygon, rectangle_polygon, wrap_angle
-from namo_bt.planning.grid import OccupancyGrid
+from namo_bt.planning.grid import OccupancyGrid, densify_poses
 from namo_bt.planning.navigation import NavResult, plan_path
 from namo_bt.robot_model import ARM_STOW, ROBOT
 from namo_bt.scene import Scene
@@ -308,9 +308,28 @@ class ApproachPhase:
         if self._future is not None:
             self._future.cancel()
 
+    #: How far the robot may reverse first when it starts in contact (e.g. after a failed push).
+    BACK_OFF_STEPS = (0.2, 0.35, 0.5)
+
     def _plan(self, world: Scene, start: Pose2) -> tuple[NavResult, Pose2]:
-        cfg = self.task.config
+        """Plan to the pre-contact pose; a robot that starts touching an obstacle first reverses straight
+        back (the way it came in) to the nearest free pose, and the reverse leg is prepended to the path."""
         grid = OccupancyGrid.from_scene(world)
+        res, goal = self._plan_from(world, grid, start)
+        if res.status != "invalid_start":
+            return res, goal
+        for d in self.BACK_OFF_STEPS:
+            backed = start.compose(-d, 0.0)
+            if not grid.footprint_free(backed, world.robot.footprint, 0.0):
+                continue  # (the leg itself starts in contact, so only its end is checked)
+            res_b, goal_b = self._plan_from(world, grid, backed)
+            if res_b.ok:
+                reverse_leg = [Pose2(*row) for row in densify_poses([start, backed], 0.1, math.radians(5))]
+                return replace(res_b, path=[*reverse_leg[:-1], *res_b.path], length=res_b.length + d), goal_b
+        return res, goal
+
+    def _plan_from(self, world: Scene, grid: OccupancyGrid, start: Pose2) -> tuple[NavResult, Pose2]:
+        cfg = self.task.config
         box = world.movable_by_id(self.task.box_id).pose
         last: NavResult | None = None
         goal = pre_contact_pose(self.task, box, self.mode, self.standoff)
