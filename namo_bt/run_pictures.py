@@ -18,9 +18,9 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.patches import Polygon as MplPolygon  # noqa: E402
 
 from namo_bt.geometry import Pose2, footprint_polygon  # noqa: E402
+from namo_bt.planning.plot import add_polygon, draw_static_map  # noqa: E402
 from namo_bt.scene import Scene  # noqa: E402
 from namo_bt.world_source import Trajectory  # noqa: E402
 
@@ -37,20 +37,8 @@ def plot_first_plan(plan: Any, path: str | Path) -> bool:
     return True
 
 
-def _patch(ax: Any, poly: Any, **kw: Any) -> Any:
-    patch = MplPolygon(list(poly.exterior.coords), closed=True, **kw)
-    ax.add_patch(patch)
-    return patch
-
-
 def _frame_axes(ax: Any, scene: Scene) -> None:
-    xmin, ymin, xmax, ymax = scene.bounds
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
-    ax.set_aspect("equal")
-    ax.add_patch(plt.Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, fill=False, ec="black", lw=1.0))
-    for f in scene.fixed:
-        _patch(ax, f.polygon, fc="0.35", ec="0.2", lw=0.5)
+    draw_static_map(ax, scene)
     ax.tick_params(labelsize=7)
 
 
@@ -72,7 +60,7 @@ def _route(plans: list[Any]) -> list[Pose2]:
 
 
 def _pose_marker(ax: Any, scene: Scene, pose: Pose2, color: str, **kw: Any) -> None:
-    _patch(ax, footprint_polygon(pose, scene.robot.footprint), fill=False, ec=color, lw=1.2, **kw)
+    add_polygon(ax, footprint_polygon(pose, scene.robot.footprint), fill=False, ec=color, lw=1.2, **kw)
     ax.arrow(pose.x, pose.y, 0.4 * math.cos(pose.yaw), 0.4 * math.sin(pose.yaw), head_width=0.12, color=color)
 
 
@@ -84,13 +72,13 @@ def draw_run(scene: Scene, traj: Trajectory, report: Any, plans: list[Any], path
     _frame_axes(ax, scene)
     targets = _targets(plans)
     for box in scene.movable:
-        _patch(ax, box.polygon, fc=BOX_COLOR + "40", ec="#9c4a1a", ls=":", lw=0.8)
+        add_polygon(ax, box.polygon, fc=BOX_COLOR + "40", ec="#9c4a1a", ls=":", lw=0.8)
         if box.id in targets:
-            _patch(ax, box.polygon_at(targets[box.id]), fill=False, ec=TARGET_COLOR, ls="--", lw=1.2, zorder=4)
+            add_polygon(ax, box.polygon_at(targets[box.id]), fill=False, ec=TARGET_COLOR, ls="--", lw=1.2, zorder=4)
         track = traj.boxes.get(box.id) or []
         if track:
             ax.plot([p.x for p in track], [p.y for p in track], color="#9c4a1a", lw=1.0, zorder=5)
-            _patch(ax, box.polygon_at(track[-1]), fc=BOX_COLOR, ec="#9c4a1a", lw=1.0, zorder=6)
+            add_polygon(ax, box.polygon_at(track[-1]), fc=BOX_COLOR, ec="#9c4a1a", lw=1.0, zorder=6)
             ax.text(track[-1].x, track[-1].y, box.id, ha="center", va="center", fontsize=7, zorder=7)
     route = _route(plans)
     if route:
@@ -105,7 +93,7 @@ def draw_run(scene: Scene, traj: Trajectory, report: Any, plans: list[Any], path
             last = pose
             if travelled >= 1.0:
                 travelled = 0.0
-                _patch(ax, footprint_polygon(pose, scene.robot.footprint), fill=False, ec=ROBOT_COLOR, lw=0.4,
+                add_polygon(ax, footprint_polygon(pose, scene.robot.footprint), fill=False, ec=ROBOT_COLOR, lw=0.4,
                        alpha=0.5)
     _pose_marker(ax, scene, scene.robot.start, "#16a34a")
     _pose_marker(ax, scene, scene.robot.goal, "#dc2626")
@@ -139,9 +127,9 @@ def animate_run(scene: Scene, traj: Trajectory, plans: list[Any], path: str | Pa
     _frame_axes(ax, scene)
     targets = _targets(plans)
     for box in scene.movable:
-        _patch(ax, box.polygon, fc=BOX_COLOR + "30", ec="#9c4a1a", ls=":", lw=0.6)
+        add_polygon(ax, box.polygon, fc=BOX_COLOR + "30", ec="#9c4a1a", ls=":", lw=0.6)
         if box.id in targets:
-            _patch(ax, box.polygon_at(targets[box.id]), fill=False, ec=TARGET_COLOR, ls="--", lw=1.0)
+            add_polygon(ax, box.polygon_at(targets[box.id]), fill=False, ec=TARGET_COLOR, ls="--", lw=1.0)
     _pose_marker(ax, scene, scene.robot.goal, "#dc2626")
     trail, = ax.plot([], [], color=ROBOT_COLOR, lw=1.2)
     dynamic: list[Any] = []
@@ -154,8 +142,8 @@ def animate_run(scene: Scene, traj: Trajectory, plans: list[Any], path: str | Pa
         for box in scene.movable:
             pose = traj.box_at(box.id, i)
             if pose is not None:
-                dynamic.append(_patch(ax, box.polygon_at(pose), fc=BOX_COLOR, ec="#9c4a1a", lw=0.8))
-        dynamic.append(_patch(ax, footprint_polygon(traj.robot[i], scene.robot.footprint), fc=ROBOT_COLOR + "80",
+                dynamic.append(add_polygon(ax, box.polygon_at(pose), fc=BOX_COLOR, ec="#9c4a1a", lw=0.8))
+        dynamic.append(add_polygon(ax, footprint_polygon(traj.robot[i], scene.robot.footprint), fc=ROBOT_COLOR + "80",
                               ec=ROBOT_COLOR, lw=1.0))
         ax.set_title(f"{scene.name}  t = {traj.times[i] - traj.times[0]:5.1f} s", fontsize=9)
         fig.canvas.draw()

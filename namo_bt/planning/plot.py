@@ -20,22 +20,30 @@ from namo_bt.geometry import footprint_polygon  # noqa: E402
 from namo_bt.planning.namo import Hypothesis, NamoPlan  # noqa: E402
 
 
-def _patch(ax, poly, **kw) -> None:
-    ax.add_patch(MplPolygon(list(poly.exterior.coords), closed=True, **kw))
+def add_polygon(ax, poly, **kw):
+    """Draw a shapely polygon on a matplotlib axis; returns the patch."""
+    patch = MplPolygon(list(poly.exterior.coords), closed=True, **kw)
+    ax.add_patch(patch)
+    return patch
 
 
-def _draw_hypothesis(ax, plan: NamoPlan, hyp: Hypothesis, selected: bool) -> None:
-    scene = plan.scene
+def draw_static_map(ax, scene) -> None:
+    """Axis limits, map border and fixed obstacles of a scene (shared by plan and run pictures)."""
     xmin, ymin, xmax, ymax = scene.bounds
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymin, ymax)
     ax.set_aspect("equal")
     ax.add_patch(plt.Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, fill=False, ec="black", lw=1.0))
     for f in scene.fixed:
-        _patch(ax, f.polygon, fc="0.35", ec="0.2", lw=0.5)
+        add_polygon(ax, f.polygon, fc="0.35", ec="0.2", lw=0.5)
+
+
+def _draw_hypothesis(ax, plan: NamoPlan, hyp: Hypothesis, selected: bool) -> None:
+    scene = plan.scene
+    draw_static_map(ax, scene)
     moved = {r.obstacle for r in hyp.relocations}
     for m in scene.movable:
-        _patch(ax, m.polygon, fc="#f4a261" if m.id not in moved else "#f4a26166", ec="#9c4a1a", lw=0.8)
+        add_polygon(ax, m.polygon, fc="#f4a261" if m.id not in moved else "#f4a26166", ec="#9c4a1a", lw=0.8)
         ax.text(m.pose.x, m.pose.y, m.id, ha="center", va="center", fontsize=7)
     if hyp.reference is not None:
         ref = hyp.reference.path
@@ -44,7 +52,7 @@ def _draw_hypothesis(ax, plan: NamoPlan, hyp: Hypothesis, selected: bool) -> Non
         box = scene.movable_by_id(r.obstacle)
         xs, ys = [p.x for p in r.push_path], [p.y for p in r.push_path]
         ax.plot(xs, ys, color="#e76f51", lw=1.5, zorder=5)
-        _patch(ax, box.polygon_at(r.target), fill=False, ec="#e76f51", ls="--", lw=1.2, zorder=5)
+        add_polygon(ax, box.polygon_at(r.target), fill=False, ec="#e76f51", ls="--", lw=1.2, zorder=5)
         ax.plot([p.x for p in r.approach_path], [p.y for p in r.approach_path], color="#2a9d8f", lw=0.8, ls="--")
         ax.annotate(f"{r.obstacle}'", (r.target.x, r.target.y), ha="center", va="center", fontsize=7,
                     color="#e76f51")
@@ -52,7 +60,7 @@ def _draw_hypothesis(ax, plan: NamoPlan, hyp: Hypothesis, selected: bool) -> Non
         ax.plot([p.x for p in hyp.route], [p.y for p in hyp.route], color="#1d4ed8", lw=1.8, label="route")
     fp, margin = scene.robot.footprint, 0.0
     for pose, col in ((scene.robot.start, "#16a34a"), (scene.robot.goal, "#dc2626")):
-        _patch(ax, footprint_polygon(pose, fp, margin), fill=False, ec=col, lw=1.2)
+        add_polygon(ax, footprint_polygon(pose, fp, margin), fill=False, ec=col, lw=1.2)
         ax.arrow(pose.x, pose.y, 0.4 * math.cos(pose.yaw), 0.4 * math.sin(pose.yaw), head_width=0.12, color=col)
     cost = "infeasible" if not hyp.feasible else (
         f"J_nav {hyp.J_nav:.2f}  J_man {hyp.J_man:.2f}  J_total {hyp.J_total:.2f}")
