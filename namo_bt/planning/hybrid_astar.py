@@ -35,11 +35,10 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from namo_bt.geometry import Pose2, wrap_angle
-from namo_bt.planning.grid import MAX_ROT_STEP, OccupancyGrid, centre_connected
+from namo_bt.planning.grid import MAX_ROT_STEP, OccupancyGrid, cell_graph, centre_connected
 from namo_bt.planning.pose_space import pose_space_connected
 
 #: Lattice heading directions (counter-clockwise from +x), 16 of them.
@@ -171,20 +170,8 @@ class Heuristic:
         if not (0 <= gi < cy and 0 <= gj < cx):
             return
         passable[gi, gj] = True
-        idx = np.arange(cy * cx).reshape(cy, cx)
-        rows, cols, w = [], [], []
-        for di, dj, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
-            r0, r1 = max(0, -di), cy - max(0, di)
-            c0, c1 = max(0, -dj), cx - max(0, dj)
-            ok = passable[r0:r1, c0:c1] & passable[r0 + di:r1 + di, c0 + dj:c1 + dj]
-            rows.append(idx[r0:r1, c0:c1][ok])
-            cols.append(idx[r0 + di:r1 + di, c0 + dj:c1 + dj][ok])
-            w.append(np.full(int(ok.sum()), cost * self.cell))
-        r = np.concatenate(rows)
-        c = np.concatenate(cols)
-        ww = np.concatenate(w)
-        graph = coo_matrix((ww, (r, c)), shape=(cy * cx, cy * cx)).tocsr()
-        d = dijkstra(graph, directed=False, indices=int(idx[gi, gj]))
+        graph = cell_graph(passable, self.cell)
+        d = dijkstra(graph, directed=False, indices=gi * cx + gj)
         self.dist = d.reshape(cy, cx)
         self.gx, self.gy = goal.x, goal.y
 

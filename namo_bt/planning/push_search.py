@@ -20,7 +20,7 @@ import numpy as np
 from namo_bt.contact import ALL_MODES, ContactMode, contact_base_pose, sticking_motion
 from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.box_raster import ObstacleRaster, RectCSpace
-from namo_bt.planning.grid import OccupancyGrid
+from namo_bt.planning.grid import OccupancyGrid, cell_graph
 
 #: Box corners by the two faces they join (object frame signs).
 _CORNERS = {"front-left": (1, 1), "left-back": (-1, 1), "back-right": (-1, -1), "right-front": (1, -1)}
@@ -276,21 +276,7 @@ class PushSearch:
     def _geodesic_graph(self):
         """Cell graph of :attr:`box_disc_free` (built once per search object; only the source changes)."""
         if self._graph is None:
-            from scipy.sparse import csr_matrix
-
-            free = self.box_disc_free
-            ny, nx = free.shape
-            idx = np.arange(ny * nx).reshape(ny, nx)
-            rows, cols, w = [], [], []
-            for di, dj, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
-                r0, r1 = max(0, -di), ny - max(0, di)
-                c0, c1 = max(0, -dj), nx - max(0, dj)
-                ok = free[r0:r1, c0:c1] & free[r0 + di:r1 + di, c0 + dj:c1 + dj]
-                rows.append(idx[r0:r1, c0:c1][ok])
-                cols.append(idx[r0 + di:r1 + di, c0 + dj:c1 + dj][ok])
-                w.append(np.full(int(ok.sum()), cost * self.raster.res))
-            self._graph = csr_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
-                                     shape=(ny * nx, ny * nx))
+            self._graph = cell_graph(self.box_disc_free, self.raster.res)
         return self._graph
 
     def geodesic_to(self, goal: Pose2, limit: float = math.inf) -> np.ndarray:
