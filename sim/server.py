@@ -80,6 +80,7 @@ class BackendServer:
         self.pub_state = s.declare_publisher(keys.state_key(r))
         self.pub_objects = s.declare_publisher(keys.objects_key(r))
         self.pub_rejected = s.declare_publisher(keys.rejected_key(r))
+        self._step_key = zenoh.KeyExpr(keys.step_key(r))    # parsed once: step replies go out at ~kHz
         self._decls = [
             s.declare_subscriber(keys.command_key(r), self._on_command),
             s.declare_subscriber(keys.estop_key(r), self._on_estop),
@@ -147,14 +148,25 @@ class BackendServer:
                 self.stopped = True
             w.step(1)
 
-    def _publish(self) -> bytes:
-        """Publish state and object poses; return the encoded step reply holding both (one encode each)."""
+    def _snapshot(self) -> tuple[bytes, bytes]:
+        """Encode the current state and object poses under the next sequence number (lock held)."""
         self.seq += 1
-        state = self.world.state(self.seq, self.stopped).encode()
-        objects = self.world.objects(self.seq).encode()
+        return self.world.encoded_snapshot(self.seq, self.stopped)
+
+    def _put(self, state: bytes, objects: bytes) -> None:
+        """Publish an encoded snapshot to the subscribers (observers, real-time clients)."""
         self.pub_state.put(state)
         self.pub_objects.put(objects)
+
+    @staticmethod
+    def _step_reply(state: bytes, objects: bytes) -> bytes:
         return b'{"v":%d,"state":%s,"objects":%s}' % (PROTOCOL_VERSION, state, objects)
+
+    def _publish(self) -> bytes:
+        """Publish state and object poses; return the encoded step reply holding both (one encode each)."""
+        state, objects = self._snapshot()
+        self._put(state, objects)
+        return self._step_reply(state, objects)
 
     # ----------------------------------------------------------------------------------------------
     # commands
@@ -273,10 +285,12 @@ class BackendServer:
                 # the command of a step query holds for the whole query
                 self.last_command_time = self.world.time + req.n_steps * self.opts.physics.dt
             self._advance(req.n_steps)
-            reply = self._publish()
+            state, objects = self._snapshot()
+            # Reply first: the stepping client waits on it; observers can take the put a moment later.
+            query.reply(self._step_key, self._step_reply(state, objects))
+            self._put(state, objects)
             if self.opts.gui:
                 self.world.sync_visuals()
-        query.reply(query.key_expr, reply)
 
     def _on_reset(self, query: zenoh.Query) -> None:
         try:

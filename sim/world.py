@@ -22,7 +22,14 @@ from namo_bt.sim.robot import RobotIndices, com_height, load_robot
 
 from namo_bt.robot_model import ARM_STOW, CAMERA, ROBOT, CameraMount, RobotGeometry
 from namo_bt.scene import Scene
-from namo_bt.transport.messages import CameraImage, ObjectPose, ObjectPoses, RobotState
+from namo_bt.transport.messages import (
+    CameraImage,
+    ObjectPose,
+    ObjectPoses,
+    RobotState,
+    encode_objects,
+    encode_state,
+)
 
 log = logging.getLogger(__name__)
 
@@ -293,9 +300,8 @@ class SimWorld:
         states = p.getJointStates(self.robot.body, self.robot.arm, physicsClientId=self.cid)
         return tuple(s[0] for s in states)
 
-    def state(self, seq: int, stopped: bool = False) -> RobotState:
-        from namo_bt.geometry import Pose2
-
+    def _state_fields(self) -> tuple:
+        """The robot's state read from PyBullet, in the field order of ``RobotState`` after ``seq, time``."""
         c, rb = self.cid, self.robot.body
         x, y, yaw = self.base_pose_tuple()
         lin, ang = p.getBaseVelocity(rb, physicsClientId=c)
@@ -304,21 +310,36 @@ class SimWorld:
         half = 0.5 * w * self.geom.track_width
         joints = p.getJointStates(rb, self.robot.arm, physicsClientId=c)
         pad = p.getLinkState(rb, self.robot.pad_link, physicsClientId=c)
-        contacts = sorted({self.body_to_box[cp[2]] for cp in p.getContactPoints(bodyA=rb, physicsClientId=c)
-                           if cp[2] in self.body_to_box})
-        return RobotState(
-            seq=seq, time=self.time, base=Pose2(x, y, yaw), velocity=(v, w), tracks=(v - half, v + half),
-            tracks_cmd=self.tracks_cmd, arm_q=tuple(j[0] for j in joints), arm_dq=tuple(j[1] for j in joints),
-            arm_target=self.arm_target, tcp=(*pad[4], *pad[5]), estop=self.estopped, stopped=stopped,
-            contacts=tuple(contacts), steps=self.steps,
-        )
+        boxes = self.body_to_box
+        contacts = tuple(sorted({boxes[cp[2]] for cp in p.getContactPoints(bodyA=rb, physicsClientId=c)
+                                 if cp[2] in boxes}))
+        return ((x, y, yaw), (v, w), (v - half, v + half), self.tracks_cmd, tuple(j[0] for j in joints),
+                tuple(j[1] for j in joints), self.arm_target, (*pad[4], *pad[5]), self.estopped, contacts)
 
-    def objects(self, seq: int) -> ObjectPoses:
-        poses = {}
+    def state(self, seq: int, stopped: bool = False) -> RobotState:
+        from namo_bt.geometry import Pose2
+
+        base, vel, tracks, cmd, q, dq, target, tcp, estop, contacts = self._state_fields()
+        return RobotState(seq=seq, time=self.time, base=Pose2(*base), velocity=vel, tracks=tracks, tracks_cmd=cmd,
+                          arm_q=q, arm_dq=dq, arm_target=target, tcp=tcp, estop=estop, stopped=stopped,
+                          contacts=contacts, steps=self.steps)
+
+    def _object_fields(self) -> list[tuple[str, tuple[float, ...]]]:
+        out = []
         for oid, body in self.box_ids.items():
             pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)
-            poses[oid] = ObjectPose(tuple(pos), tuple(orn))
-        return ObjectPoses(seq, self.time, poses)
+            out.append((oid, (*pos, *orn)))
+        return out
+
+    def objects(self, seq: int) -> ObjectPoses:
+        return ObjectPoses(seq, self.time, {oid: ObjectPose(v[:3], v[3:]) for oid, v in self._object_fields()})
+
+    def encoded_snapshot(self, seq: int, stopped: bool = False) -> tuple[bytes, bytes]:
+        """``state(seq).encode(), objects(seq).encode()`` without the dataclasses: the backend's per-step path."""
+        base, vel, tracks, cmd, q, dq, target, tcp, estop, contacts = self._state_fields()
+        state = encode_state(seq, self.time, base, vel, tracks, cmd, q, dq, target, tcp, estop, stopped,
+                             contacts, self.steps)
+        return state, encode_objects(seq, self.time, self._object_fields())
 
     def camera_pose(self) -> np.ndarray:
         """4x4 camera-to-world transform (OpenCV convention: x right, y down, z forward)."""

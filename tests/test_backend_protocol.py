@@ -85,14 +85,29 @@ def test_out_of_range_commands_are_named():
 def test_state_objects_and_step_reply_round_trip():
     s = _state()
     assert RobotState.decode(s.encode()) == s
-    objs = ObjectPoses(3, 1.5, {"o1": ObjectPose((1.0, 2.0, 0.25), (0.0, 0.0, math.sin(0.3), math.cos(0.3)))})
+    objs = ObjectPoses(3, 1.5, {"o1": ObjectPose((1.0, 2.0, 0.25), (0.0, 0.0, 0.5, 0.75))})
     back = ObjectPoses.decode(objs.encode())
-    assert back == objs and math.isclose(back.poses["o1"].yaw, 0.6)
+    assert back == objs
     assert back.poses["o1"].pose2 == Pose2(1.0, 2.0, back.poses["o1"].yaw)
     reply = StepReply(s, objs)
     assert StepReply.decode(reply.encode()) == reply
     with pytest.raises(ProtocolError, match="missing field"):
         RobotState.from_dict({"seq": 1})
+
+
+def test_state_numbers_keep_nine_significant_digits():
+    """The per-step messages are written with 9 significant digits (PROTOCOL.md): 1e-7 m at 100 m."""
+    q = (0.0, 0.0, math.sin(0.3), math.cos(0.3))
+    objs = ObjectPoses(3, 1234.56, {"o1": ObjectPose((98.7654321987, -2.0 / 3.0, 0.25), q)})
+    back = ObjectPoses.decode(objs.encode()).poses["o1"]
+    assert back.position == pytest.approx(objs.poses["o1"].position, rel=1e-8, abs=1e-12)
+    assert back.orientation == pytest.approx(q, rel=1e-8)
+    assert math.isclose(back.yaw, 0.6, abs_tol=1e-8)
+    assert ObjectPoses.decode(objs.encode()).time == 1234.56          # time keeps full precision
+    s = _state()
+    bad = RobotState(**{**s.__dict__, "tcp": (math.nan, *s.tcp[1:])})
+    with pytest.raises(ValueError, match="non-finite"):
+        bad.encode()
 
 
 def test_requests_round_trip_and_validate():

@@ -1,6 +1,6 @@
 """Benchmark the simulator backend over loopback Zenoh: lock-step speed, step round trip, state rate.
 
-Usage: python tools/bench_backend.py [--sim-seconds 20] [--rtt-samples 2000]
+Usage: python tools/bench_backend.py [--sim-seconds 10] [--rtt-samples 2000] [--repeats 3]
 Targets (issue 3): lock-step >= 20x real time at a 50 Hz control rate with the robot pushing 4 boxes;
 step-query round trip < 1 ms median.
 """
@@ -38,8 +38,7 @@ def bench_in_process(sim_seconds: float) -> float:
         t0 = time.perf_counter()
         for i in range(periods):
             world.step(n)
-            world.state(i)
-            world.objects(i)
+            world.encoded_snapshot(i)      # what the backend does after every step
         wall = time.perf_counter() - t0
     finally:
         world.close()
@@ -54,42 +53,44 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def bench_lockstep(sim_seconds: float, rtt_samples: int) -> None:
+def bench_lockstep(sim_seconds: float, rtt_samples: int, repeats: int) -> None:
     with spawn_backend(demo_scenes.four_box_cluster(), timeout=60) as proc, proc.client() as c, \
             proc.client() as observer:
         info = c.require_backend(20)
         observer.require_backend(20)
         n = info.steps_per_control
-        c.reset(0)
         drive = Command(0.3, 0.3)
-        c.step(drive, n)
-        time.sleep(0.2)
         periods = round(sim_seconds / info.control_period)
-        seq0 = observer.latest_state().seq if observer.latest_state() else 0
-        cpu_backend0, cpu_client0 = _cpu_seconds(proc.pid), time.process_time()
-        t0 = time.perf_counter()
-        for _ in range(periods):
-            s = c.step(drive, n)
-        wall = time.perf_counter() - t0
-        cpu_backend = _cpu_seconds(proc.pid) - cpu_backend0
-        cpu_client = time.process_time() - cpu_client0
-        time.sleep(0.2)
-        received = observer.latest_state().seq - seq0 if observer.latest_state() else 0
-        contacts = s.contacts
-        objs = c.object_poses()
-        moved = sum(1 for b in demo_scenes.four_box_cluster()["movable"]
-                    if objs[b["id"]].position[0] - b["center"][0] > 0.5)
         print(f"lock-step, {info.physics_dt * 1e3:.2f} ms physics steps x {n} per 20 ms control period, "
-              f"robot + 4 boxes in contact (robot touches {', '.join(contacts) or 'none'}, {moved}/4 boxes moved "
-              f">0.5 m):")
-        print(f"  {periods * info.control_period:.1f} s simulated in {wall:.2f} s wall = "
-              f"{periods * info.control_period / wall:.1f}x real time ({periods / wall:.0f} control steps/s)")
-        print(f"  CPU used: backend {cpu_backend:.2f} s, client {cpu_client:.2f} s -> "
-              f"{periods * info.control_period / max(cpu_backend + cpu_client, 1e-9):.1f} simulated s per CPU s "
-              f"(what an unloaded machine would reach, bounded by the slower of the two processes: "
-              f"{periods * info.control_period / max(cpu_backend, cpu_client, 1e-9):.1f}x)")
-        print(f"  observer client received {received} of {periods} published states "
-              f"({received / wall:.0f} states/s)")
+              f"robot + 4 boxes in contact, {repeats} run(s) from reset:")
+        speeds = []
+        for run in range(repeats):
+            c.reset(0)
+            c.step(drive, n)
+            time.sleep(0.2)
+            seq0 = observer.latest_state().seq if observer.latest_state() else 0
+            cpu_backend0, cpu_client0 = _cpu_seconds(proc.pid), time.process_time()
+            t0 = time.perf_counter()
+            for _ in range(periods):
+                s = c.step(drive, n)
+            wall = time.perf_counter() - t0
+            cpu_backend = _cpu_seconds(proc.pid) - cpu_backend0
+            cpu_client = time.process_time() - cpu_client0
+            time.sleep(0.2)
+            received = observer.latest_state().seq - seq0 if observer.latest_state() else 0
+            objs = c.object_poses()
+            moved = sum(1 for b in demo_scenes.four_box_cluster()["movable"]
+                        if objs[b["id"]].position[0] - b["center"][0] > 0.5)
+            speed = periods * info.control_period / wall
+            speeds.append(speed)
+            print(f"  run {run + 1}: {periods * info.control_period:.1f} s simulated in {wall:.2f} s wall = "
+                  f"{speed:.1f}x real time ({periods / wall:.0f} control steps/s); robot touches "
+                  f"{', '.join(s.contacts) or 'none'}, {moved}/4 boxes moved >0.5 m")
+            print(f"    CPU used: backend {cpu_backend:.2f} s, client {cpu_client:.2f} s "
+                  f"({(cpu_backend + cpu_client) / periods * 1e3:.2f} ms CPU per control step); observer received "
+                  f"{received} of {periods} published states ({received / wall:.0f} states/s)")
+        print(f"  lock-step speed: median {statistics.median(speeds):.1f}x, best {max(speeds):.1f}x real time "
+              f"(target >= 20x)")
 
         for label, cmd, steps in (("1 physics step", Command(0.0, 0.0), 1), ("1 control period", drive, n)):
             c.reset(0)
@@ -121,10 +122,11 @@ def main() -> int:
     ap.add_argument("--sim-seconds", type=float, default=10.0)
     ap.add_argument("--rtt-samples", type=int, default=2000)
     ap.add_argument("--realtime-seconds", type=float, default=3.0)
+    ap.add_argument("--repeats", type=int, default=3, help="timed lock-step runs (the machine may be shared)")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     bench_in_process(args.sim_seconds)
-    bench_lockstep(args.sim_seconds, args.rtt_samples)
+    bench_lockstep(args.sim_seconds, args.rtt_samples, args.repeats)
     bench_realtime(args.realtime_seconds)
     return 0
 

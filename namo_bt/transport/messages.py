@@ -35,6 +35,55 @@ def encode(obj: dict[str, Any]) -> bytes:
     return json.dumps({"v": PROTOCOL_VERSION, **obj}, separators=(",", ":"), allow_nan=False).encode()
 
 
+def _numbers(values: Any, what: str) -> str:
+    """Comma-joined JSON numbers with 9 significant digits (1e-7 m at 100 m, 1e-9 rad on angles).
+
+    Used by the messages sent after every physics step: ``%.9g`` formats about three times faster than
+    ``repr`` and the shorter text parses about three times faster, which matters at lock-step rates.
+    """
+    vals = tuple(values)
+    if not all(map(math.isfinite, vals)):
+        raise ValueError(f"{what}: non-finite value in {vals}")
+    return ",".join(["%.9g"] * len(vals)) % vals
+
+
+_STATE_VECTORS = ("base", "velocity", "tracks", "tracks_cmd", "arm_q", "arm_dq", "arm_target", "tcp")
+_state_templates: dict[tuple[int, ...], str] = {}
+
+
+def _state_template(lengths: tuple[int, ...]) -> str:
+    """The ``%``-template of a state message whose vectors have ``lengths`` (cached: built once)."""
+    t = _state_templates.get(lengths)
+    if t is None:
+        vectors = ",".join(f'"{name}":[{",".join(["%.9g"] * n)}]'
+                           for name, n in zip(_STATE_VECTORS, lengths, strict=True))
+        t = _state_templates[lengths] = ('{"v":' + str(PROTOCOL_VERSION) + ',"seq":%d,"time":%r,' + vectors
+                                         + ',"estop":%s,"stopped":%s,"contacts":%s,"steps":%d}')
+    return t
+
+
+def encode_state(seq: int, time: float, base: tuple[float, float, float], velocity: Any, tracks: Any,
+                 tracks_cmd: Any, arm_q: Any, arm_dq: Any, arm_target: Any, tcp: Any, estop: bool, stopped: bool,
+                 contacts: Any, steps: int) -> bytes:
+    """A ``RobotState`` message from its fields, without building the dataclass (the per-step fast path)."""
+    groups = (base, velocity, tracks, tracks_cmd, arm_q, arm_dq, arm_target, tcp)
+    numbers = (*base, *velocity, *tracks, *tracks_cmd, *arm_q, *arm_dq, *arm_target, *tcp)
+    if not math.isfinite(time) or not all(map(math.isfinite, numbers)):
+        bad = [name for name, g in zip(_STATE_VECTORS, groups, strict=True) if not all(map(math.isfinite, g))] or ["time"]
+        raise ValueError(f"state.{bad[0]}: non-finite value")
+    template = _state_template(tuple(map(len, groups)))
+    return (template % (seq, float(time), *numbers, "true" if estop else "false", "true" if stopped else "false",
+                        json.dumps(list(contacts)), steps)).encode()
+
+
+def encode_objects(seq: int, time: float, poses: Any) -> bytes:
+    """An ``ObjectPoses`` message from ``(id, (x, y, z, qx, qy, qz, qw))`` pairs (the per-step fast path)."""
+    if not math.isfinite(time):
+        raise ValueError(f"objects.time: non-finite value {time}")
+    body = ",".join(f"{json.dumps(k)}:[{_numbers(v, f'objects.{k}')}]" for k, v in poses)
+    return f'{{"v":{PROTOCOL_VERSION},"seq":{seq:d},"time":{float(time)!r},"objects":{{{body}}}}}'.encode()
+
+
 def decode(payload: bytes | str, what: str) -> dict[str, Any]:
     """Parse a JSON message and check its protocol version; raise ProtocolError naming ``what``."""
     try:
@@ -58,11 +107,14 @@ def _number(value: Any, what: str) -> float:
     return v
 
 
+_NUMBER_TYPES = frozenset((float, int))
+
+
 def _vector(value: Any, n: int, what: str) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) != n:
         raise ProtocolError(f"{what}: expected a list of {n} numbers")
-    # fast path (every state message goes through here); the slow path names the bad entry
-    if all(type(x) is float or type(x) is int for x in value):
+    # fast path, all in C (every state message goes through here); the slow path names the bad entry
+    if _NUMBER_TYPES.issuperset(map(type, value)):
         out = tuple(map(float, value))
         if all(map(math.isfinite, out)):
             return out
@@ -277,7 +329,11 @@ class RobotState:
                 "estop": self.estop, "stopped": self.stopped, "contacts": self.contacts, "steps": self.steps}
 
     def encode(self) -> bytes:
-        return encode(self.to_dict())
+        """The JSON of :meth:`to_dict`, written directly (this message goes out after every step)."""
+        b = self.base
+        return encode_state(self.seq, self.time, (b.x, b.y, b.yaw), self.velocity, self.tracks, self.tracks_cmd,
+                            self.arm_q, self.arm_dq, self.arm_target, self.tcp, self.estop, self.stopped,
+                            self.contacts, self.steps)
 
     @staticmethod
     def from_dict(d: dict[str, Any]) -> RobotState:
@@ -331,7 +387,9 @@ class ObjectPoses:
                 "objects": {k: [*p.position, *p.orientation] for k, p in self.poses.items()}}
 
     def encode(self) -> bytes:
-        return encode(self.to_dict())
+        """The JSON of :meth:`to_dict`, written directly (this message goes out after every step)."""
+        return encode_objects(self.seq, self.time,
+                              [(k, (*p.position, *p.orientation)) for k, p in self.poses.items()])
 
     @staticmethod
     def from_dict(d: dict[str, Any]) -> ObjectPoses:
