@@ -47,6 +47,8 @@ class BackendLink:
         self.info = info or client.info()
         self.lockstep = self.info.mode == "lockstep"
         self.steps_per_tick = steps_per_tick or self.info.steps_per_control
+        if self.lockstep:   # every step reply carries the state and poses: no need for the published copies
+            client.watch_state(False)
         self.last: Observation | None = None
 
     @property

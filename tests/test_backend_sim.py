@@ -199,6 +199,26 @@ def test_two_clients_share_one_world(backend, push_scene):
         assert other.latest_state().seq >= s.seq          # the observer sees the states of the shared world
 
 
+def test_a_client_can_stop_watching_published_states(backend, push_scene):
+    """``watch_state(False)``: a stepping client still gets its states from the replies, not from the puts."""
+    with backend.client() as observer:
+        assert observer.wait_for_backend(5)
+        observer.watch_state(False)
+        before = observer.latest_state()
+        mine = push_scene.step(Command(0.0, 0.0), 2)
+        assert push_scene.latest_state().seq == mine.seq   # the stepping client keeps its reply's state
+        time.sleep(0.3)
+        after = observer.latest_state()
+        assert (after.seq if after else None) == (before.seq if before else None)
+        observer.watch_state(True)
+        time.sleep(0.3)                                    # let the new subscription reach the backend
+        s = push_scene.step(None, 2)
+        deadline = time.monotonic() + 2
+        while (observer.latest_state() is None or observer.latest_state().seq < s.seq) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert observer.latest_state().seq >= s.seq
+
+
 def test_backend_survives_an_executive_crash(backend, client):
     script = textwrap.dedent(f"""
         import os, signal

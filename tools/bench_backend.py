@@ -58,6 +58,7 @@ def bench_lockstep(sim_seconds: float, rtt_samples: int, repeats: int) -> None:
             proc.client() as observer:
         info = c.require_backend(20)
         observer.require_backend(20)
+        c.watch_state(False)        # the stepping client reads the replies (as the executive's link does)
         n = info.steps_per_control
         drive = Command(0.3, 0.3)
         periods = round(sim_seconds / info.control_period)

@@ -81,11 +81,11 @@ class BackendClient:
         self._closed = False
         r = self.robot
         self._decls = [
-            session.declare_subscriber(keys.state_key(r), self._on_state),
-            session.declare_subscriber(keys.objects_key(r), self._on_objects),
             session.declare_subscriber(keys.rejected_key(r), self._on_rejected),
             session.liveliness().declare_subscriber(keys.alive_pattern(r), self._on_alive, history=True),
         ]
+        self._state_subs: list = []
+        self.watch_state(True)
 
     @classmethod
     def connect(cls, endpoint: str = DEFAULT_ENDPOINT, robot: str = "namo") -> BackendClient:
@@ -168,6 +168,24 @@ class BackendClient:
         with self._lock:
             if self._objects is None or objects.seq >= self._objects.seq:
                 self._objects = objects
+
+    def watch_state(self, on: bool) -> None:
+        """Subscribe to (default) or drop the published state and object poses.
+
+        A client that drives a lock-step backend gets both in every step reply; dropping the subscription
+        spares its process two callbacks per step. Observers and real-time clients keep it.
+        """
+        if on and not self._state_subs:
+            r = self.robot
+            self._state_subs = [self.session.declare_subscriber(keys.state_key(r), self._on_state),
+                                self.session.declare_subscriber(keys.objects_key(r), self._on_objects)]
+        elif not on:
+            subs, self._state_subs = self._state_subs, []
+            for d in subs:
+                try:
+                    d.undeclare()
+                except zenoh.ZError:
+                    pass
 
     # Published messages are kept raw and decoded only when asked for (cheap at high step rates).
     def _on_state(self, sample: zenoh.Sample) -> None:
@@ -302,7 +320,7 @@ class BackendClient:
             return
         self._closed = True
         self._executor.shutdown(wait=False, cancel_futures=True)
-        for d in self._decls:
+        for d in [*self._decls, *self._state_subs]:
             try:
                 d.undeclare()
             except zenoh.ZError:
