@@ -1,6 +1,7 @@
 """Vectorised RL environment for the learned whole-body controller: kinematic model + IK + rewards.
 
-The policy outputs ``[a_L, a_R, dx, dy, dz]`` in [-1, 1]; the Cartesian residual (base frame) corrects the
+The policy outputs ``[a_L, a_R, dx, dy, dz]``, bounded to [-1, 1] by ``bound_action`` exactly as at run time
+(track pair scaled together, residual clipped); the Cartesian residual (base frame) corrects the
 pushing reference, the corrected TCP target goes through a batched DLS IK (warm-started from the previous
 solution) and the arm follows the joint solution. Two reward streams, one per critic (paper Eq. 16):
 
@@ -28,6 +29,7 @@ from namo_bt.control.observation import (
     PREVIEW_TIMES,
     RESIDUAL_SCALE,
     TRACK_SCALE,
+    bound_action,
     build_observation,
 )
 
@@ -89,7 +91,7 @@ class WBCTrainingEnv:
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         m, w = self.model, self.w
-        a = np.clip(action, -1.0, 1.0)
+        a = bound_action(action)                     # the runtime's action mapping (LearnedController)
         goal = self.corrected_target(a)
         self.q_ik, _ = m.kin.solve(self.q_ik, m.target_in_arm_frame(goal), iterations=self.ik_iterations)
         m.step(a[:, :2] * TRACK_SCALE, self.q_ik)

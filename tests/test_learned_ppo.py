@@ -102,3 +102,11 @@ def test_resume_continues_from_the_saved_iteration(tmp_path):
         torch.testing.assert_close(v, weights[k], rtol=0, atol=0)
     second.train(progress=False)
     assert second.iteration == 2 and len(second.curve) == 2
+
+
+def test_resume_refuses_a_run_with_other_settings(tmp_path):
+    cfg = PPOConfig(iterations=1, n_envs=4, rollout=6, hidden=8, epochs=1, minibatches=1, seed=5, rho=0.3)
+    PPOTrainer(WBCTrainingEnv(4, seed=5, horizon=20), cfg, tmp_path).train(progress=False)
+    other = PPOConfig(**{**cfg.__dict__, "iterations": 2, "rho": 0.0})
+    with pytest.raises(ValueError, match="rho=0.3"):
+        PPOTrainer(WBCTrainingEnv(4, seed=5, horizon=20), other, tmp_path).resume()

@@ -16,6 +16,16 @@ Why 10 kg: the Z1's joints are effort limited (30 Nm, joint 2 60 Nm) in the simu
 pad slides down the face. ``--box-mass 20`` runs the heavier box.
 
     .venv/bin/python tools/bench_pushing.py --trials 25 --out bench_out/pushing
+    .venv/bin/python tools/bench_pushing.py --controller learned --methods lcr --out runs/table2_learned --resume
+    .venv/bin/python tools/bench_pushing.py --controller learned --checkpoint namo_bt/control/checkpoints/wbc_gru_rho0.pt ...
+    .venv/bin/python tools/bench_pushing.py --methods lcr --compare analytic=DIR1 learned=DIR2 --out DIR3
+
+Besides success and completion time, every trial records the TCP tracking error of the whole-body controller
+(reference given to it vs measured TCP, every control step of the contact and push phases, see
+:mod:`namo_bt.control.recorder`): the cross-track part (along the face and vertical: where the pad sits on the
+face relative to the commanded anchor) and the full 3-D error (which also holds the press into the face the
+push skill commands on purpose). Body pushing does not use the whole-body controller and has no TCP error.
+Results are saved after every trial, so ``--resume`` continues an interrupted run where it stopped.
 """
 
 from __future__ import annotations
@@ -42,6 +52,8 @@ from namo_bt.skills.push_executor import (
 )
 
 from namo_bt.control.factory import CONTROLLERS, make_controller
+from namo_bt.control.interface import WholeBodyController
+from namo_bt.control.recorder import TrackingRecorder, TrackingStats
 from namo_bt.geometry import Pose2
 from namo_bt.scene import scene_from_dict
 from namo_bt.transport.client import BackendError
@@ -80,22 +92,63 @@ SETTINGS = (
 
 
 @dataclass
+class TrialOutcome:
+    """One trial: success, sim time used, contact switches, failure reason, TCP tracking statistics."""
+
+    ok: bool
+    time: float
+    switches: int
+    reason: str
+    tracking: TrackingStats = field(default_factory=TrackingStats)
+
+
+@dataclass
 class Result:
     successes: int = 0
     trials: int = 0
     times: list[float] = field(default_factory=list)
     switches: list[int] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
+    tcp: list[dict[str, float]] = field(default_factory=list)    # TrackingStats per trial (metres)
+    outcomes: list[dict] = field(default_factory=list)           # per trial, in trial order
 
     @property
     def rate(self) -> float:
         return 100.0 * self.successes / self.trials if self.trials else 0.0
+
+    def add(self, index: int, outcome: TrialOutcome) -> None:
+        self.trials += 1
+        self.switches.append(outcome.switches)
+        if outcome.ok:
+            self.successes += 1
+            self.times.append(outcome.time)
+        else:
+            self.failures.append(outcome.reason)
+        stats = outcome.tracking.as_dict()
+        self.tcp.append(stats)
+        self.outcomes.append({"trial": index, "ok": outcome.ok, "time": round(outcome.time, 3),
+                              "switches": outcome.switches, "reason": outcome.reason,
+                              **{k: round(v, 5) for k, v in stats.items()}})
 
     def time_text(self) -> str:
         if not self.times:
             return "-"
         sd = statistics.pstdev(self.times) if len(self.times) > 1 else 0.0
         return f"{statistics.mean(self.times):.1f} ± {sd:.1f}"
+
+    def tcp_mean(self, key: str) -> float | None:
+        """Mean over trials (with TCP data) of one per-trial statistic, in metres."""
+        values = [t[key] for t in self.tcp if t.get("steps", 0) > 0 and key in t]
+        return statistics.mean(values) if values else None
+
+    def tcp_text(self) -> str:
+        """Cross-track TCP error 'median / p95' in cm (means of the per-trial statistics)."""
+        med, p95 = self.tcp_mean("cross_median"), self.tcp_mean("cross_p95")
+        return "-" if med is None or p95 is None else f"{100 * med:.2f} / {100 * p95:.2f}"
+
+    def tcp_norm_text(self) -> str:
+        med = self.tcp_mean("norm_median")
+        return "-" if med is None else f"{100 * med:.1f}"
 
 
 def nonuniform_floor(rng: random.Random) -> list[dict]:
@@ -137,13 +190,30 @@ def make_config(method: str, overrides: dict[str, float]) -> PushConfig:
                       yaw_tolerance=math.radians(YAW_TOL_DEG), mode_params=mode_params, **top)
 
 
-def run_trial(client, scene_dict: dict, method: str, controller: str, overrides: dict | None = None
-              ) -> tuple[bool, float, int, str]:
+@dataclass(frozen=True)
+class ControllerSpec:
+    """Which whole-body controller the trials use: a factory name plus its keyword arguments."""
+
+    name: str
+    checkpoint: Path | None = None
+
+    @property
+    def label(self) -> str:
+        return self.name if self.checkpoint is None else f"{self.name} ({self.checkpoint.name})"
+
+    def make(self) -> WholeBodyController:
+        kwargs = {} if self.checkpoint is None else {"checkpoint": self.checkpoint}
+        return make_controller(self.name, **kwargs)
+
+
+def run_trial(client, scene_dict: dict, method: str, controller: ControllerSpec, overrides: dict | None = None
+              ) -> TrialOutcome:
     scene = scene_from_dict(scene_dict, "bench-pushing")
     client.load_scene(scene_dict)
     link = BackendLink(client, scene)
     config = make_config(method, overrides or {})
-    task = PushTask(scene, "box", make_controller(controller), config)
+    recorder = TrackingRecorder(controller.make())
+    task = PushTask(scene, "box", recorder, config)
     executor = PushExecutor(task, [TARGET])
     obs = link.exchange(stow_command())
     t0 = obs.time
@@ -152,7 +222,7 @@ def run_trial(client, scene_dict: dict, method: str, controller: str, overrides:
     link.exchange(stow_command())
     ok = executor.status == SUCCESS
     reason = executor.reason if executor.status != RUNNING else "timeout"
-    return ok, obs.time - t0, task.switches, reason
+    return TrialOutcome(ok, obs.time - t0, task.switches, reason, recorder.summary())
 
 
 class BackendRunner:
@@ -174,7 +244,7 @@ class BackendRunner:
             self.backend.stop()
         self.backend = self.client = None
 
-    def trial(self, scene: dict, method: str, controller: str, overrides: dict) -> tuple[bool, float, int, str]:
+    def trial(self, scene: dict, method: str, controller: ControllerSpec, overrides: dict) -> TrialOutcome:
         for attempt in (1, 2):
             if self.client is None:
                 self._start()
@@ -191,7 +261,7 @@ class BackendRunner:
 def save_results(results: dict[tuple[str, str], Result], path: Path) -> None:
     path.write_text(json.dumps({
         f"{label}|{m}": {"success_pct": r.rate, "trials": r.trials, "successes": r.successes, "times": r.times,
-                         "switches": r.switches, "failures": r.failures}
+                         "switches": r.switches, "failures": r.failures, "tcp": r.tcp, "outcomes": r.outcomes}
         for (label, m), r in results.items()}, indent=1), encoding="utf-8")
 
 
@@ -204,15 +274,16 @@ def load_results(path: Path) -> dict[tuple[str, str], Result]:
     for key, r in data.items():
         label, _, method = key.partition("|")
         out[(label, method)] = Result(int(r.get("successes", round(r["success_pct"] * r["trials"] / 100))),
-                                      int(r["trials"]), list(r["times"]), list(r["switches"]), list(r["failures"]))
+                                      int(r["trials"]), list(r["times"]), list(r["switches"]), list(r["failures"]),
+                                      list(r.get("tcp", [])), list(r.get("outcomes", [])))
     return out
 
 
 def markdown_table(results: dict[tuple[str, str], Result], methods: list[str], trials: int, controller: str,
                    mass: float = 10.0) -> str:
-    head = "| Test | Setting | " + " | ".join(f"{METHOD_LABELS[m]} success (%) | {METHOD_LABELS[m]} T_comp (s)"
-                                              for m in methods) + " |"
-    sep = "|---|---|" + "---:|---:|" * len(methods)
+    head = "| Test | Setting | " + " | ".join(f"{METHOD_LABELS[m]} success (%) | {METHOD_LABELS[m]} T_comp (s) | "
+                                              f"{METHOD_LABELS[m]} TCP err med / p95 (cm)" for m in methods) + " |"
+    sep = "|---|---|" + "---:|---:|---:|" * len(methods)
     lines = [head, sep]
     last_group = None
     for s in SETTINGS:
@@ -221,12 +292,15 @@ def markdown_table(results: dict[tuple[str, str], Result], methods: list[str], t
         cells = []
         for m in methods:
             r = results.get((s.label, m))
-            cells += [f"{r.rate:.0f}" if r else "-", r.time_text() if r else "-"]
+            cells += [f"{r.rate:.0f}" if r else "-", r.time_text() if r else "-", r.tcp_text() if r else "-"]
         lines.append(f"| {group} | {s.label} | " + " | ".join(cells) + " |")
     notes = (f"\n{trials} trials per setting, {TIMEOUT:g} s timeout (sim time, from the robot's start 1.5 m behind "
              f"the box, approach and contact included). Success: box centre within {POSITION_TOL:.2f} m and heading "
              f"within {YAW_TOL_DEG:g} deg of the target 2.0 m ahead (heading 0). T_comp: mean ± std over the "
-             f"successful trials. Controller: {controller}; box {mass:g} kg. Uniform-friction rows use the box-floor coefficient μ; "
+             f"successful trials. TCP err: cross-track TCP tracking error of the whole-body controller (reference "
+             f"vs measured TCP across the pushing direction, every 50 Hz step of the contact and push phases): "
+             f"per-trial median / 95th percentile, averaged over all trials. Controller: {controller}; box {mass:g} kg. "
+             f"Uniform-friction rows use the box-floor coefficient μ; "
              f"heading rows μ = 0.5; 'Nonuniform': 0.5 m floor tiles with μ uniform in [0.25, 0.85].\n")
     return "\n".join(lines) + "\n" + notes
 
@@ -260,10 +334,82 @@ def plot(results: dict[tuple[str, str], Result], methods: list[str], path: Path)
     plt.close(fig)
 
 
+def comparison_table(runs: dict[str, dict[tuple[str, str], Result]], method: str) -> str:
+    """Markdown: one row per setting, success / T_comp / TCP error of each labelled run (same method)."""
+    labels = list(runs)
+    head = "| Test | Setting | " + " | ".join(f"{lab} success (%) | {lab} T_comp (s) | {lab} TCP err med / p95 (cm)"
+                                              for lab in labels) + " |"
+    lines = [head, "|---|---|" + "---:|---:|---:|" * len(labels)]
+    last_group = None
+    for s in SETTINGS:
+        group = s.group if s.group != last_group else ""
+        last_group = s.group
+        cells = []
+        for lab in labels:
+            r = runs[lab].get((s.label, method))
+            cells += [f"{r.rate:.0f}" if r else "-", r.time_text() if r else "-", r.tcp_text() if r else "-"]
+        lines.append(f"| {group} | {s.label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + f"\n\nMethod {METHOD_LABELS[method]}; columns as in each run's table.md.\n"
+
+
+def plot_comparison(runs: dict[str, dict[tuple[str, str], Result]], method: str, path: Path) -> None:
+    """Bars per setting for each labelled run: success, completion time, cross-track TCP error."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [s.label for s in SETTINGS]
+    fig, axes = plt.subplots(3, 1, figsize=(11, 9), sharex=True)
+    width = 0.8 / max(1, len(runs))
+    for k, (name, results) in enumerate(runs.items()):
+        xs = [i + (k - (len(runs) - 1) / 2) * width for i in range(len(labels))]
+        rows = [results.get((s.label, method)) for s in SETTINGS]
+        axes[0].bar(xs, [r.rate if r else 0 for r in rows], width, label=name)
+        axes[1].bar(xs, [statistics.mean(r.times) if r and r.times else 0 for r in rows], width,
+                    yerr=[statistics.pstdev(r.times) if r and len(r.times) > 1 else 0 for r in rows], capsize=2)
+        med = [100 * (r.tcp_mean("cross_median") or 0) if r else 0 for r in rows]
+        p95 = [100 * (r.tcp_mean("cross_p95") or 0) if r else 0 for r in rows]
+        bars = axes[2].bar(xs, med, width)
+        axes[2].scatter(xs, p95, marker="_", s=80, color=bars.patches[0].get_facecolor() if bars.patches else None)
+    axes[0].set_ylabel("success (%)")
+    axes[0].set_ylim(0, 105)
+    axes[0].legend(loc="lower right", fontsize=8)
+    axes[0].set_title(f"Pushing robustness by controller, {METHOD_LABELS[method]} (paper Table II, PyBullet)")
+    axes[1].set_ylabel("completion time (s)")
+    axes[2].set_ylabel("TCP err (cm)\nbar median, tick p95")
+    axes[2].set_xticks(range(len(labels)), labels, rotation=20)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def compare(specs: list[str], method: str, out: Path) -> int:
+    """``--compare LABEL=DIR ...``: combine finished runs into OUT/comparison.md and OUT/comparison.png."""
+    runs: dict[str, dict[tuple[str, str], Result]] = {}
+    for spec in specs:
+        label, sep, run = spec.rpartition("=")          # labels may hold '=' (rho=0), paths do not
+        path = Path(run) / "results.json"
+        if not sep or not label or not path.is_file():
+            print(f"bench_pushing: --compare {spec!r}: expected LABEL=DIR with DIR/results.json", file=sys.stderr)
+            return 2
+        runs[label] = load_results(path)
+    out.mkdir(parents=True, exist_ok=True)
+    table = comparison_table(runs, method)
+    (out / "comparison.md").write_text(table, encoding="utf-8")
+    plot_comparison(runs, method, out / "comparison.png")
+    print(table)
+    print(f"wrote {out / 'comparison.md'}, {out / 'comparison.png'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=25, help="trials per setting and method (default 25)")
     ap.add_argument("--controller", choices=CONTROLLERS, default="analytic")
+    ap.add_argument("--checkpoint", type=Path, default=None,
+                    help="policy checkpoint for --controller learned (default: the shipped wbc_gru.pt), "
+                         "e.g. namo_bt/control/checkpoints/wbc_gru_rho0.pt for the rho = 0 ablation")
     ap.add_argument("--methods", default="lcr,center,body", help="comma list of lcr, center, body")
     ap.add_argument("--settings", default="", help="comma list of setting labels to run (default: all)")
     ap.add_argument("--seed", type=int, default=0)
@@ -272,7 +418,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override a PushConfig field for tuning (numbers only), e.g. --set push_speed=0.3")
     ap.add_argument("--out", default="bench_out/pushing", help="output directory (table.md, plot.png, results.json)")
+    ap.add_argument("--compare", nargs="+", metavar="LABEL=DIR",
+                    help="only combine finished runs (same method: the first of --methods) into OUT/comparison.md "
+                         "and OUT/comparison.png, then exit")
     args = ap.parse_args(argv)
+    if args.compare:
+        method = args.methods.split(",")[0].strip()
+        if method not in CONTACT_KINDS:
+            print(f"bench_pushing: unknown method {method!r}; choose from {', '.join(CONTACT_KINDS)}", file=sys.stderr)
+            return 2
+        return compare(args.compare, method, Path(args.out))
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     bad = [m for m in methods if m not in CONTACT_KINDS]
     if bad or not methods:
@@ -284,10 +439,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     wanted = {s.strip() for s in args.settings.split(",") if s.strip()}
     settings = [s for s in SETTINGS if not wanted or s.label in wanted]
+    if args.checkpoint is not None and args.controller != "learned":
+        print("bench_pushing: --checkpoint only applies to --controller learned", file=sys.stderr)
+        return 2
+    if args.checkpoint is not None and not args.checkpoint.is_file():
+        print(f"bench_pushing: --checkpoint {args.checkpoint}: no such file", file=sys.stderr)
+        return 2
+    controller = ControllerSpec(args.controller, args.checkpoint)
     try:
-        make_controller(args.controller)
-    except Exception as exc:  # noqa: BLE001 - report a missing checkpoint etc. in one line
-        print(f"bench_pushing: controller '{args.controller}' is not available: {exc}", file=sys.stderr)
+        controller.make()
+    except Exception as exc:  # noqa: BLE001 - report a broken checkpoint etc. in one line
+        print(f"bench_pushing: controller '{controller.label}' is not available: {exc}", file=sys.stderr)
         return 2
     overrides: dict[str, float] = {}
     for item in args.set:
@@ -307,27 +469,22 @@ def main(argv: list[str] | None = None) -> int:
         for setting in settings:
             si = SETTINGS.index(setting)
             for method in methods:
-                if (setting.label, method) in results and results[(setting.label, method)].trials >= args.trials:
+                res = results.get((setting.label, method))
+                if res is not None and res.trials >= args.trials:
                     continue
-                res = results[(setting.label, method)] = Result()
-                for k in range(args.trials):
+                if res is None or len(res.outcomes) != res.trials:   # none yet, or an old file without trials
+                    res = results[(setting.label, method)] = Result()
+                for k in range(res.trials, args.trials):
                     rng = random.Random(args.seed * 100_003 + si * 1000 + k)  # same starts for every method
                     scene = trial_scene(setting, rng, args.box_mass)
-                    ok, t, sw, reason = runner.trial(scene, method, args.controller, overrides)
-                    res.trials += 1
-                    res.switches.append(sw)
-                    if ok:
-                        res.successes += 1
-                        res.times.append(t)
-                    else:
-                        res.failures.append(reason)
+                    res.add(k, runner.trial(scene, method, controller, overrides))
+                    save_results(results, out / "results.json")
                 print(f"[{time.time() - t_start:6.0f}s] {setting.group:15s} {setting.label:10s} {method:6s} "
                       f"success {res.rate:5.1f}%  T {res.time_text():>11s} s  switches "
-                      f"{statistics.mean(res.switches):.1f}", flush=True)
-                save_results(results, out / "results.json")
+                      f"{statistics.mean(res.switches):.1f}  TCP err {res.tcp_text()} cm", flush=True)
     finally:
         runner.close()
-    table = markdown_table(results, methods, args.trials, args.controller, args.box_mass)
+    table = markdown_table(results, methods, args.trials, controller.label, args.box_mass)
     (out / "table.md").write_text(table, encoding="utf-8")
     plot(results, methods, out / "plot.png")
     print()

@@ -65,7 +65,12 @@ def main(argv: list[str] | None = None) -> int:
     env = WBCTrainingEnv(config.n_envs, seed=config.seed)
     trainer = PPOTrainer(env, config, args.run_dir)
     if args.resume:
-        if trainer.resume():
+        try:
+            resumed = trainer.resume()
+        except ValueError as exc:
+            print(f"error: --resume: {exc}", file=sys.stderr)
+            return 2
+        if resumed:
             print(f"resumed {args.run_dir} at iteration {trainer.iteration}")
         else:
             print(f"no checkpoint in {args.run_dir}: starting fresh")

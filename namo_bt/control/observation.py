@@ -14,7 +14,11 @@ centre), so the policy is invariant to where the push happens:
 * the previous action (the policy's own output one period ago).
 
 Actions: ``[a_L, a_R, dx, dy, dz]`` in [-1, 1], scaled by :data:`TRACK_SCALE` (m/s per track) and
-:data:`RESIDUAL_SCALE` (m, Cartesian TCP residual in the base frame).
+:data:`RESIDUAL_SCALE` (m, Cartesian TCP residual in the base frame). :func:`bound_action` maps a raw network
+output into that range: the residual is clipped per axis, the two track commands are scaled down together
+(like the analytic controller's ``tracks_from_twist``), so a policy asking for more than full speed keeps its
+turn instead of driving straight. :func:`mirror_observation` / :func:`mirror_action` map both to the robot's
+mirror image (y -> -y in the base frame), for the runtime's left/right symmetrisation.
 """
 
 from __future__ import annotations
@@ -41,6 +45,58 @@ NOMINAL_TCP_BASE = np.array([ROBOT.push_tcp_forward, 0.0, ROBOT.push_tcp_height]
 _STOW = np.asarray(ARM_STOW)
 
 OBS_DIM = 2 + 2 + 6 + 6 + 3 + 3 + 3 + 2 + 3 * len(PREVIEW_TIMES) + OCC_CELLS * OCC_CELLS + ACTION_DIM
+
+
+def bound_action(action: np.ndarray) -> np.ndarray:
+    """Raw actions (..., ACTION_DIM) -> applied actions in [-1, 1].
+
+    Track commands over the limit are scaled by a common factor (the curvature of the commanded arc is kept:
+    clipping each track alone turns "full speed, turning left" into "full speed, straight on", which is how
+    a push that has to swing the base with a turning box lost its heading); the residual is clipped per axis.
+    """
+    a = np.array(action, dtype=float, copy=True)
+    tracks = a[..., :2]
+    peak = np.maximum(1.0, np.abs(tracks).max(axis=-1, keepdims=True))
+    a[..., :2] = tracks / peak
+    a[..., 2:] = np.clip(a[..., 2:], -1.0, 1.0)
+    return a
+
+
+#: Sign of each arm joint under the mirror y -> -y of the base frame (joints about z and x flip, about y not).
+MIRROR_JOINT_SIGN = np.array([-1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
+
+
+def mirror_action(action: np.ndarray) -> np.ndarray:
+    """Actions (..., ACTION_DIM) for the robot's mirror image (y -> -y): tracks swapped, dy negated."""
+    a = np.array(action, dtype=float, copy=True)
+    a[..., [0, 1]] = a[..., [1, 0]]
+    a[..., 3] = -a[..., 3]
+    return a
+
+
+def mirror_observation(obs: np.ndarray) -> np.ndarray:
+    """Observations (n, OBS_DIM) of the mirror image (y -> -y in the base frame) of each situation.
+
+    The pushing task is symmetric about the base's x-z plane (the base, the Z1 mounted on its centre line
+    and its stow posture are), so a policy should act as the mirror image of itself on a mirrored input;
+    :class:`~namo_bt.control.policy.LearnedController` can average both to remove a learned left/right bias.
+    """
+    o = np.array(obs, dtype=np.float32, copy=True)
+    k = len(PREVIEW_TIMES)
+    o[:, 1] = -o[:, 1]                                     # omega
+    o[:, [2, 3]] = o[:, [3, 2]]                            # track speeds
+    o[:, 4:10] *= MIRROR_JOINT_SIGN
+    o[:, 10:16] *= MIRROR_JOINT_SIGN
+    for start in (16, 19, 22):                             # error, target velocity, offset from nominal
+        o[:, start + 1] = -o[:, start + 1]
+    o[:, 26] = -o[:, 26]                                   # heading y
+    o[:, 28:28 + 3 * k:3] = -o[:, 28:28 + 3 * k:3]         # previews y
+    occ_start = 27 + 3 * k
+    cells = OCC_CELLS * OCC_CELLS
+    grid = o[:, occ_start:occ_start + cells].reshape(-1, OCC_CELLS, OCC_CELLS)
+    o[:, occ_start:occ_start + cells] = grid[:, :, ::-1].reshape(-1, cells)   # columns run along +y
+    o[:, occ_start + cells:] = mirror_action(o[:, occ_start + cells:])
+    return o
 
 
 def build_observation(

@@ -26,6 +26,9 @@ from namo_bt.control.observation import (
     POLICY_DT,
     RESIDUAL_SCALE,
     TRACK_SCALE,
+    bound_action,
+    mirror_action,
+    mirror_observation,
     observation_from_input,
 )
 
@@ -135,10 +138,27 @@ def load_policy(path: Path | str = DEFAULT_CHECKPOINT) -> tuple[GRUPolicy, dict]
 
 
 class LearnedController:
-    """The learned whole-body controller (``--controller learned``), deterministic (action mean)."""
+    """The learned whole-body controller (``--controller learned``), deterministic (action mean).
+
+    The network output is bounded with :func:`~namo_bt.control.observation.bound_action` (track pair scaled
+    together, as in training). Options: ``checkpoint`` (default :data:`DEFAULT_CHECKPOINT`); ``pad_axis``
+    uses the pushing direction a skill gives with :meth:`set_pad_direction` as the IK's secondary pad-axis
+    task (the analytic controller's IK set-up; off by default, as in training, where the IK is position
+    only); ``residual='off'`` drops the policy's Cartesian residual (learned base, plain IK: a diagnostic);
+    ``mirror`` (default on) also runs the policy on the mirror image of the situation (y -> -y in the base
+    frame, own recurrent state) and averages the two actions, mirrored back: the task is left/right
+    symmetric (:func:`~namo_bt.control.observation.mirror_observation`) but a trained policy is not quite,
+    and in PyBullet pushing its bias showed as a wobbling box, anchor chatter and a larger TCP error;
+    ``mirror=False`` runs the bare policy (as in training).
+    """
+
+    RESIDUAL_MODES = ("full", "off")
 
     def __init__(self, checkpoint: Path | str | None = None, ik: object | None = None,
-                 policy_dt: float = POLICY_DT, keep_pad_level: bool = False) -> None:
+                 policy_dt: float = POLICY_DT, keep_pad_level: bool = False, pad_axis: bool = False,
+                 residual: str = "full", mirror: bool = True) -> None:
+        if residual not in self.RESIDUAL_MODES:
+            raise ValueError(f"residual must be one of {', '.join(self.RESIDUAL_MODES)}, got {residual!r}")
         from namo_bt.control.analytic import AnalyticControllerParams
         from namo_bt.control.ik import ArmIK
 
@@ -148,25 +168,48 @@ class LearnedController:
         self.ik = ik if ik is not None else ArmIK(max_iterations=p.ik_iterations, axis_iterations=p.ik_axis_iterations)
         self.policy_dt = policy_dt
         self.keep_pad_level = keep_pad_level
+        self.pad_axis = pad_axis
+        self.residual = residual
+        self.mirror = mirror
+        self._push_direction: np.ndarray | None = None
         self.reset()
+
+    def set_pad_direction(self, direction_world: np.ndarray | None) -> None:
+        """The pushing direction (face inward normal) from the skill, or ``None``; the IK's pad-axis task when
+        ``pad_axis`` is on (as the analytic controller does), otherwise ignored."""
+        if direction_world is None:
+            self._push_direction = None
+            return
+        d = np.array([direction_world[0], direction_world[1], 0.0], dtype=float)
+        norm = float(np.linalg.norm(d))
+        self._push_direction = d / norm if norm > 1e-9 else None
 
     def reset(self) -> None:
         self.h = self.policy.initial_state(1)
+        self.h_mirror = self.policy.initial_state(1)
         self.action = np.zeros(ACTION_DIM)
         self.since_policy = math.inf
         self.q_seed: np.ndarray | None = None
 
     @torch.no_grad()
     def policy_action(self, inp: ControlInput) -> np.ndarray:
-        """Run one recurrent policy step on ``inp`` and return the clipped action (5,)."""
-        obs = torch.from_numpy(observation_from_input(inp, self.action))
+        """Run one recurrent policy step on ``inp`` and return the bounded action (5,), see
+        :func:`~namo_bt.control.observation.bound_action`."""
+        obs = observation_from_input(inp, self.action)
         threads = torch.get_num_threads()
         torch.set_num_threads(1)          # a tiny network: intra-op threads only add latency
         try:
-            mean, _values, self.h = self.policy.step(obs, self.h)
+            if not self.mirror:
+                mean, _values, self.h = self.policy.step(torch.from_numpy(obs), self.h)
+                return bound_action(mean[0].numpy().astype(float))
+            # the situation and its mirror image in one batch, each with its own recurrent state
+            both = torch.from_numpy(np.concatenate([obs, mirror_observation(obs)]))
+            mean, _values, h = self.policy.step(both, torch.cat([self.h, self.h_mirror]))
+            self.h, self.h_mirror = h[:1], h[1:]
         finally:
             torch.set_num_threads(threads)
-        return np.clip(mean[0].numpy().astype(float), -1.0, 1.0)
+        raw = mean.numpy().astype(float)
+        return bound_action(0.5 * (raw[0] + mirror_action(raw[1])))
 
     def compute(self, inp: ControlInput) -> ControlOutput:
         self.since_policy += inp.dt
@@ -175,10 +218,16 @@ class LearnedController:
             self.since_policy = 0.0
         res_base = self.action[2:5] * RESIDUAL_SCALE
         c, s = math.cos(inp.base.yaw), math.sin(inp.base.yaw)
-        goal = np.asarray(inp.tcp_target, float) + np.array([c * res_base[0] - s * res_base[1],
-                                                              s * res_base[0] + c * res_base[1], res_base[2]])
+        residual = np.array([c * res_base[0] - s * res_base[1], s * res_base[0] + c * res_base[1], res_base[2]])
+        if self.residual == "off":
+            residual[:] = 0.0
+        goal = np.asarray(inp.tcp_target, float) + residual
         seed = np.asarray(inp.arm_q, float) if self.q_seed is None else self.q_seed
-        axis = np.array([c, s, 0.0]) if self.keep_pad_level else None
+        axis = None
+        if self.pad_axis and self._push_direction is not None:
+            axis = self._push_direction
+        elif self.keep_pad_level:
+            axis = np.array([c, s, 0.0])
         result = self.ik.solve_world(goal, inp.base, seed, axis)
         self.q_seed = result.q
         v_left, v_right = (self.action[:2] * TRACK_SCALE).tolist()

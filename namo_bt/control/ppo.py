@@ -242,14 +242,24 @@ class PPOTrainer:
                           "train_wall_s": round(self.wall_s, 1), "seed": self.cfg.seed})
         write_curve(self.curve, self.run_dir / "learning_curve.csv")
 
+    #: Config fields that define a run: resuming with other values would silently mix two experiments.
+    RUN_DEFINING = ("rho", "n_envs", "rollout", "hidden", "seed", "gamma", "lam", "clip", "lr")
+
     def resume(self) -> bool:
-        """Load ``train_state.pt`` from the run directory if present (returns whether it did).
+        """Load ``train_state.pt`` from the run directory if present (returns whether it did); raises
+        ``ValueError`` when it was written with other :attr:`RUN_DEFINING` settings.
 
         The episode batch in flight is restarted (environments reset with the restored RNG state)."""
         path = self.run_dir / "train_state.pt"
         if not path.exists():
             return False
         blob = torch.load(path, map_location="cpu", weights_only=False)
+        saved = blob.get("config", {})
+        clash = [f"{k}={saved[k]!r} (now {getattr(self.cfg, k)!r})" for k in self.RUN_DEFINING
+                 if k in saved and saved[k] != getattr(self.cfg, k)]
+        if clash:
+            raise ValueError(f"{path}: this run was trained with {', '.join(clash)}; resume it with the same "
+                             f"settings (only the iteration budget may change) or use another run directory")
         self.policy.load_state_dict(blob["policy"])
         self.opt.load_state_dict(blob["opt"])
         self.iteration, self.env_steps, self.wall_s = blob["iteration"], blob["env_steps"], blob["wall_s"]
