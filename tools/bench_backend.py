@@ -53,43 +53,46 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _timed_run(proc, c, observer, drive: Command, n: int, periods: int, period: float, label: str) -> float:
+    """One lock-step drive of ``periods`` control steps from reset; prints and returns the speed-up."""
+    c.reset(0)
+    c.step(drive, n)
+    time.sleep(0.2)
+    seq0 = observer.latest_state().seq if observer is not None and observer.latest_state() else 0
+    cpu_backend0, cpu_client0 = _cpu_seconds(proc.pid), time.process_time()
+    t0 = time.perf_counter()
+    for _ in range(periods):
+        s = c.step(drive, n)
+    wall = time.perf_counter() - t0
+    cpu_backend = _cpu_seconds(proc.pid) - cpu_backend0
+    cpu_client = time.process_time() - cpu_client0
+    objs = c.object_poses()
+    moved = sum(1 for b in demo_scenes.four_box_cluster()["movable"]
+                if objs[b["id"]].position[0] - b["center"][0] > 0.5)
+    speed = periods * period / wall
+    print(f"  {label}: {periods * period:.1f} s simulated in {wall:.2f} s wall = {speed:.1f}x real time "
+          f"({periods / wall:.0f} control steps/s); robot touches {', '.join(s.contacts) or 'none'}, "
+          f"{moved}/4 boxes moved >0.5 m; CPU backend {cpu_backend:.2f} s + client {cpu_client:.2f} s "
+          f"= {(cpu_backend + cpu_client) / periods * 1e3:.2f} ms per control step")
+    if observer is not None:
+        time.sleep(0.2)
+        received = observer.latest_state().seq - seq0 if observer.latest_state() else 0
+        print(f"    observer client received {received} of {periods} published states ({received / wall:.0f} states/s)")
+    return speed
+
+
 def bench_lockstep(sim_seconds: float, rtt_samples: int, repeats: int) -> None:
-    with spawn_backend(demo_scenes.four_box_cluster(), timeout=60) as proc, proc.client() as c, \
-            proc.client() as observer:
+    """The executive's case (one stepping client that reads the replies), then the same with an observer."""
+    with spawn_backend(demo_scenes.four_box_cluster(), timeout=60) as proc, proc.client() as c:
         info = c.require_backend(20)
-        observer.require_backend(20)
         c.watch_state(False)        # the stepping client reads the replies (as the executive's link does)
         n = info.steps_per_control
         drive = Command(0.3, 0.3)
         periods = round(sim_seconds / info.control_period)
         print(f"lock-step, {info.physics_dt * 1e3:.2f} ms physics steps x {n} per 20 ms control period, "
-              f"robot + 4 boxes in contact, {repeats} run(s) from reset:")
-        speeds = []
-        for run in range(repeats):
-            c.reset(0)
-            c.step(drive, n)
-            time.sleep(0.2)
-            seq0 = observer.latest_state().seq if observer.latest_state() else 0
-            cpu_backend0, cpu_client0 = _cpu_seconds(proc.pid), time.process_time()
-            t0 = time.perf_counter()
-            for _ in range(periods):
-                s = c.step(drive, n)
-            wall = time.perf_counter() - t0
-            cpu_backend = _cpu_seconds(proc.pid) - cpu_backend0
-            cpu_client = time.process_time() - cpu_client0
-            time.sleep(0.2)
-            received = observer.latest_state().seq - seq0 if observer.latest_state() else 0
-            objs = c.object_poses()
-            moved = sum(1 for b in demo_scenes.four_box_cluster()["movable"]
-                        if objs[b["id"]].position[0] - b["center"][0] > 0.5)
-            speed = periods * info.control_period / wall
-            speeds.append(speed)
-            print(f"  run {run + 1}: {periods * info.control_period:.1f} s simulated in {wall:.2f} s wall = "
-                  f"{speed:.1f}x real time ({periods / wall:.0f} control steps/s); robot touches "
-                  f"{', '.join(s.contacts) or 'none'}, {moved}/4 boxes moved >0.5 m")
-            print(f"    CPU used: backend {cpu_backend:.2f} s, client {cpu_client:.2f} s "
-                  f"({(cpu_backend + cpu_client) / periods * 1e3:.2f} ms CPU per control step); observer received "
-                  f"{received} of {periods} published states ({received / wall:.0f} states/s)")
+              f"robot + 4 boxes in contact:")
+        speeds = [_timed_run(proc, c, None, drive, n, periods, info.control_period, f"run {i + 1}")
+                  for i in range(repeats)]
         print(f"  lock-step speed: median {statistics.median(speeds):.1f}x, best {max(speeds):.1f}x real time "
               f"(target >= 20x)")
 
@@ -102,6 +105,11 @@ def bench_lockstep(sim_seconds: float, rtt_samples: int, repeats: int) -> None:
                 rtt.append((time.perf_counter() - t) * 1e3)
             print(f"  step round trip ({label}, {rtt_samples} queries): median {statistics.median(rtt):.3f} ms, "
                   f"p90 {_percentile(rtt, 0.9):.3f} ms, p99 {_percentile(rtt, 0.99):.3f} ms")
+
+        with proc.client() as observer:   # every step is also published: a live viewer sees them all
+            observer.require_backend(20)
+            _timed_run(proc, c, observer, drive, n, periods, info.control_period,
+                       "with an observer client in the same process")
 
 
 def bench_realtime(seconds: float) -> None:
