@@ -4,7 +4,8 @@ The route in the blackboard was planned from the robot's start in the world afte
 robot is elsewhere by the time it navigates, so the leaf plans afresh from the measured base pose to the
 route's last pose in the *observed* world (every box at its observed pose) and follows that path. If the
 planner finds nothing, it follows the given route from its nearest pose instead.
-SUCCESS: within the port tolerances of the goal. FAILURE: no route at all, or the base stalled.
+SUCCESS: within the port tolerances of the goal. FAILURE: no route at all, the base stalled, or it kept
+moving without getting closer to the goal for 30 s.
 """
 
 from __future__ import annotations
@@ -26,6 +27,10 @@ from namo_bt.scene import Scene
 class NavigatePhase:
     """Plan (in a worker thread) and follow a path to ``goal``."""
 
+    #: FAILURE when the remaining path has not shrunk by PROGRESS_M within PROGRESS_TIME_S (sim time)
+    PROGRESS_M = 0.05
+    PROGRESS_TIME_S = 30.0
+
     def __init__(self, scene: Scene, goal: Pose2, route: list[Pose2], position_tolerance: float,
                  yaw_tolerance: float, margin: float = 0.05, time_limit: float = 2.0) -> None:
         self.scene, self.goal, self.route = scene, goal, list(route)
@@ -33,6 +38,8 @@ class NavigatePhase:
         self.margin, self.time_limit = margin, time_limit
         self.follower: PathFollower | None = None
         self._future: Future | None = None
+        self._best = math.inf                 # shortest remaining path length seen so far ...
+        self._best_time: float | None = None  # ... and when
 
     def cancel(self) -> None:
         if self._future is not None:
@@ -64,6 +71,13 @@ class NavigatePhase:
             return PhaseTick(stow_command(), SUCCESS, "at the goal")
         if self.follower.stalled(obs.time, obs.base):
             return PhaseTick(stow_command(), FAILURE, "navigation stalled (blocked?)")
+        if self._best_time is None or step.distance_to_end < self._best - self.PROGRESS_M:
+            self._best, self._best_time = min(self._best, step.distance_to_end), obs.time
+        elif obs.time - self._best_time > self.PROGRESS_TIME_S:
+            # moving but getting nowhere (e.g. shuffling against a box): fail so that the tree replans
+            return PhaseTick(stow_command(), FAILURE,
+                             f"navigation made no progress for {self.PROGRESS_TIME_S:.0f} s "
+                             f"({step.distance_to_end:.2f} m from the goal)")
         return PhaseTick(stow_command(step.left, step.right))
 
 

@@ -13,6 +13,13 @@ anchor on the same face moves the pad along the face (``slide``); a new face run
 (disengage, plan around the box at its observed pose with the box as an obstacle, drive to the new face,
 re-contact) and then pushing resumes. A corner is just successive targets.
 
+Given the relocation planner's modes, :class:`PushPhase` instead follows the plan's face segments: the
+face changes only where the plan changes it (so every executed switch is one whose room the planner
+checked), the anchor is still chosen online. A switch whose pre-contact pose turns out blocked (the box
+drifted, the world changed) falls back to the other anchors of the face, ranked by the same Eq. 14 cost,
+and the approach tries several stand-offs; a box that leaves its planned path by more than
+``PushConfig.max_path_deviation`` fails the push, so the tree replans from the observed world.
+
 Pusher variants (``PushConfig.contact``): ``lcr`` (the paper's L/C/R anchors), ``center`` (the ablation:
 always the centre anchor of the selected face) and ``body`` (no arm: the stowed robot pushes the face
 centre with the front of its base).
@@ -21,6 +28,7 @@ centre with the front of its base).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
@@ -81,6 +89,17 @@ class PushConfig:
     switch_hold_yaw: float = math.radians(20.0)  # ... or turned this much
     lookahead: float = 0.7                 # next target: first path pose at least this far from the box
     stall_time: float = 5.0                # s without the box getting closer to its target -> failure
+    # a planned face segment's end counts as reached within these (or once the box has passed it); tight in
+    # position: the error along this segment is lateral to the next one, where pushing cannot remove it
+    segment_position_tolerance: float = 0.03
+    segment_yaw_tolerance: float = math.radians(12.0)
+    # a box pushed past the final target (pushing on only moves it away) is accepted within the planner's
+    # own goal tolerance (PushSearchParams.pos_tol / yaw_tol); otherwise the push goes on with online faces
+    accept_position_tolerance: float = 0.08
+    accept_yaw_tolerance: float = math.radians(8.0)
+    # a box this far from its planned push path has left the plan (the planner's checks of room for the
+    # robot no longer hold there): the push fails so that the tree replans from the observed world
+    max_path_deviation: float = 0.30
     nav_margin: float = 0.05
     plan_time_limit: float = 2.0
     planner: str = "hybrid-astar"
@@ -290,12 +309,17 @@ class PusherTracker:
 class ApproachPhase:
     """Drive collision-free (box as an obstacle) to the pre-contact pose of ``mode`` and stop there."""
 
-    STANDOFF_STEPS = (0.0, 0.15, 0.30)
+    #: Stand-off variants tried in turn (added to ``standoff``): further back first (more room to turn
+    #: in), then closer (a wall or another box right behind the nominal pre-contact pose).
+    STANDOFF_STEPS = (0.0, 0.15, 0.30, -0.15)
 
     def __init__(self, task: PushTask, mode: ContactMode, standoff: float | None = None,
-                 position_tolerance: float = 0.05, route: list[Pose2] | None = None) -> None:
+                 position_tolerance: float = 0.05, route: list[Pose2] | None = None,
+                 alternatives: Sequence[ContactMode] = ()) -> None:
         self.task = task
         self.mode = mode
+        #: modes tried in turn when no path reaches ``mode``'s pre-contact pose; ``mode`` ends as the one used
+        self.fallbacks = [m for m in dict.fromkeys(alternatives) if m != mode]
         self.standoff = task.config.standoff if standoff is None else standoff
         self.tolerance = position_tolerance
         self.route = route
@@ -360,6 +384,11 @@ class ApproachPhase:
             if not self._future.done():
                 return PhaseTick(stow_command())
             res, goal = self._future.result()
+            if not res.ok and self.fallbacks:
+                failed, self.mode = self.mode, self.fallbacks.pop(0)
+                task.note(obs, f"approach {failed}: no path to its pre-contact pose ({res.status}); trying {self.mode}")
+                self._future = None
+                return PhaseTick(stow_command())
             if not res.ok:
                 return PhaseTick(stow_command(), FAILURE,
                                  f"no collision-free path to the {self.mode} pre-contact pose: {res.status} "
@@ -445,11 +474,19 @@ class BackOffPhase:
 
 
 class SwitchPhase:
-    """Contact switch: disengage, back off, drive around the box to ``new_mode``'s face, re-contact."""
+    """Contact switch: disengage, back off, drive around the box to ``new_mode``'s face, re-contact.
 
-    def __init__(self, task: PushTask, new_mode: ContactMode, tracker: PusherTracker | None = None) -> None:
+    When no collision-free path reaches ``new_mode``'s pre-contact pose (at any stand-off variant), the
+    ``alternatives`` are tried in order (e.g. the other anchors of the face, ranked by the Eq. 14 cost)
+    before the switch fails; ``mode`` is the one finally used.
+    """
+
+    def __init__(self, task: PushTask, new_mode: ContactMode, tracker: PusherTracker | None = None,
+                 alternatives: Sequence[ContactMode] = ()) -> None:
         self.task = task
         self.mode = new_mode
+        self.fallbacks = [m for m in dict.fromkeys(alternatives) if m != new_mode]
+        self.unreachable: list[ContactMode] = []    # modes given up for want of a path to their pre-contact
         self.tracker = tracker or PusherTracker(task)
         self.stage = "backoff"
         self.current: BackOffPhase | ApproachPhase | ContactPhase = BackOffPhase(task, clearance=task.config.backoff)
@@ -460,6 +497,12 @@ class SwitchPhase:
 
     def tick(self, obs: Observation) -> PhaseTick:
         out = self.current.tick(obs)
+        if out.status == FAILURE and self.stage == "reposition" and self.fallbacks:
+            failed, self.mode = self.mode, self.fallbacks.pop(0)
+            self.unreachable.append(failed)
+            self.task.note(obs, f"switch to {failed} impossible ({out.reason}); trying {self.mode}")
+            self.current = ApproachPhase(self.task, self.mode)
+            return PhaseTick(out.command)
         if out.status == FAILURE:
             return PhaseTick(out.command, FAILURE, f"switch to {self.mode}: {self.stage}: {out.reason}")
         if out.status == RUNNING:
@@ -471,6 +514,58 @@ class SwitchPhase:
         else:
             return PhaseTick(out.command, SUCCESS, f"switched to {self.mode}")
         return PhaseTick(out.command)
+
+
+def switch_alternatives(task: PushTask, box: Pose2, target: Pose2, mode: ContactMode, leaving: str | None,
+                        other_faces: bool) -> list[ContactMode]:
+    """Fallback modes for a switch to ``mode`` whose pre-contact pose turns out unreachable, best first.
+
+    The other anchors of ``mode``'s face ranked by their Eq. 14 cost toward ``target`` (only with L/C/R
+    contact); with ``other_faces`` then the best anchor of every other face (not the one being left),
+    faces ranked by the Eq. 12 alignment with the target displacement.
+    """
+    params = forced_face_params(task.config.mode_params)
+    out: list[ContactMode] = []
+    if task.config.contact == "lcr":
+        costs = select_mode(box, task.box_size, target, mode.face, params).costs
+        out += [ContactMode(mode.face, a) for a, _ in sorted(costs, key=lambda c: c[1]) if a != mode.anchor]
+    if other_faces:
+        e = target_error_object_frame(box, target)
+        faces = [f for f in FACES if f not in (mode.face, leaving)]
+        if float(np.linalg.norm(e)) > 1e-6:
+            faces.sort(key=lambda f: face_alignment_angle(e, f))
+        for f in faces:
+            out.append(_restrict(task, select_mode(box, task.box_size, target, f, params).mode))
+    return out
+
+
+def forced_face_params(params: ModeSelectionParams) -> ModeSelectionParams:
+    """Mode-selection parameters that always keep the current face (anchors still chosen by Eq. 14):
+    within a planned face segment the face is the planner's, only the anchor is selected online."""
+    return replace(params, face_hysteresis=math.pi, near_face_hysteresis=math.pi)
+
+
+@dataclass
+class FaceSegment:
+    """A maximal run of planned push steps on one face: its first planned mode and the object poses it
+    pushes through (the last is where the next face takes over, or the relocation target)."""
+
+    face: str
+    mode: ContactMode
+    poses: list[Pose2]
+
+
+def face_segments(path: Sequence[Pose2], modes: Sequence[ContactMode]) -> list[FaceSegment]:
+    """Split a planned object path (poses after each step) by the face of each step's mode."""
+    if not path or len(modes) != len(path):
+        return []
+    segments: list[FaceSegment] = []
+    for pose, mode in zip(path, modes, strict=True):
+        if segments and segments[-1].face == mode.face:
+            segments[-1].poses.append(pose)
+        else:
+            segments.append(FaceSegment(mode.face, mode, [pose]))
+    return segments
 
 
 def first_mode(task: PushTask, box: Pose2, target: Pose2, final: Pose2 | None = None) -> ContactMode:
@@ -497,6 +592,17 @@ def _restrict(task: PushTask, mode: ContactMode) -> ContactMode:
     return mode if task.config.contact == "lcr" else ContactMode(mode.face, "C")
 
 
+def path_deviation(pose: Pose2, path: Sequence[Pose2]) -> float:
+    """Distance of ``pose``'s position from the polyline through ``path``."""
+    best = math.inf
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        dx, dy = b.x - a.x, b.y - a.y
+        n2 = dx * dx + dy * dy
+        f = 0.0 if n2 < 1e-12 else max(0.0, min(1.0, ((pose.x - a.x) * dx + (pose.y - a.y) * dy) / n2))
+        best = min(best, math.hypot(pose.x - a.x - f * dx, pose.y - a.y - f * dy))
+    return best if len(path) > 1 else pose.distance_to(path[0])
+
+
 def densify_object_path(path: list[Pose2], step: float) -> list[Pose2]:
     """Object poses every ``step`` m along ``path`` (position and heading interpolated linearly, the given
     poses kept), so a sparse list of successive targets (a corner) becomes a path to pursue."""
@@ -519,16 +625,29 @@ class PushPhase:
     :class:`SwitchPhase` for a new face, else track the anchor with the pad pressed into the face and a
     feed-forward push velocity that slows down near the target. SUCCESS when the box is within the final
     tolerance; FAILURE when it stalls or switching fails.
+
+    With the planner's ``modes`` (one per path pose, as in a relocation) the push follows the plan's face
+    segments instead (paper Sec. III-C-3: "when a new segment requires a different face"): each segment is
+    pushed on its planned face with the anchor re-selected online (Eq. 14), its end counts as reached
+    within ``segment_*_tolerance`` or once the box has passed it, and the switch goes to the next
+    segment's planned mode — a switch the planner checked — with the face's other anchors as fallbacks.
+    An intermediate segment that stalls hands over to the next one; only the last one can fail.
     """
 
     def __init__(self, task: PushTask, path: list[Pose2], mode: ContactMode,
-                 tracker: PusherTracker | None = None) -> None:
+                 tracker: PusherTracker | None = None, modes: Sequence[ContactMode] | None = None) -> None:
         if not path:
             raise ValueError("PushPhase needs a non-empty object path")
         self.task = task
         self.path = list(path)
         self.mode = mode
         self.tracker = tracker or PusherTracker(task)
+        self.segments = face_segments(self.path, modes or [])
+        self.segment = 0
+        self._segment_start: Pose2 | None = None
+        self._unreachable: dict[str, Pose2] = {}   # face -> box pose where no path led to it
+        if self.segments:
+            self.path = list(self.segments[0].poses)
         self.index = 0
         self.switch: SwitchPhase | None = None
         self.sliding = False
@@ -540,6 +659,78 @@ class PushPhase:
         cfg = task.config
         self.params = replace(cfg.mode_params, position_tolerance=cfg.position_tolerance,
                               yaw_tolerance=cfg.yaw_tolerance)
+        if self.segments:
+            self.params = forced_face_params(self.params)
+
+    @property
+    def planned(self) -> bool:
+        return bool(self.segments)
+
+    @property
+    def last_segment(self) -> bool:
+        return self.segment >= len(self.segments) - 1
+
+    def _segment_params(self) -> ModeSelectionParams:
+        if self.last_segment:
+            return self.params
+        cfg = self.task.config
+        return replace(self.params, position_tolerance=cfg.segment_position_tolerance,
+                       yaw_tolerance=cfg.segment_yaw_tolerance)
+
+    def _passed_segment_end(self, box: Pose2) -> bool:
+        """True when the box is at or beyond the current segment's end along the segment's last leg."""
+        end = self.path[-1]
+        start = next((q for q in reversed(self.path[:-1]) if q.distance_to(end) >= 0.2), self._segment_start)
+        if start is None or start.distance_to(end) < 0.05:
+            return False
+        ux, uy = (end.x - start.x) / start.distance_to(end), (end.y - start.y) / start.distance_to(end)
+        return (box.x - end.x) * ux + (box.y - end.y) * uy >= 0.0
+
+    def _face_unreachable(self, face: str, box: Pose2) -> bool:
+        """True when a switch to ``face`` found no path and the box has hardly moved since."""
+        where = self._unreachable.get(face)
+        if where is None:
+            return False
+        if box.distance_to(where) > 0.15 or abs(wrap_angle(box.yaw - where.yaw)) > math.radians(15.0):
+            del self._unreachable[face]
+            return False
+        return True
+
+    def _local_heading(self, box: Pose2) -> float:
+        """Planned heading at the path pose nearest the box (among those up to the pursuit point)."""
+        window = self.path[:self.index + 1]
+        return min(window, key=lambda q: box.distance_to(q)).yaw
+
+    def _go_online(self) -> None:
+        """Leave the planned segments: Eq. 12 chooses faces from here (the plan no longer fits the box)."""
+        self.segments = []
+        cfg = self.task.config
+        self.params = replace(cfg.mode_params, position_tolerance=cfg.position_tolerance,
+                              yaw_tolerance=cfg.yaw_tolerance)
+
+    def _next_segment(self, obs: Observation, box: Pose2, why: str) -> PhaseTick:
+        """Hand over to the next planned face segment: a contact switch to its planned mode."""
+        task = self.task
+        self.segment += 1
+        seg = self.segments[self.segment]
+        self.path = list(seg.poses)
+        self.index, self._densified = 0, False
+        self._best, self._best_time = math.inf, obs.time
+        self._segment_start = box
+        new_mode = _restrict(task, seg.mode)
+        task.note(obs, f"segment {self.segment + 1}/{len(self.segments)} ({why}): {self.mode} -> {new_mode}")
+        if new_mode.face == self.mode.face:
+            self.mode = new_mode
+            return PhaseTick(self.tracker.command(obs, box, self.mode, -0.005, 0.0))
+        if task.switches >= task.config.max_switches:
+            return PhaseTick(stow_command(), FAILURE, f"more than {task.config.max_switches} contact switches")
+        task.switches += 1
+        target = densify_object_path([box, *self.path], task.config.path_step)[1]
+        alternatives = switch_alternatives(task, box, target, new_mode, self.mode.face, other_faces=False)
+        self.sliding = False
+        self.switch = SwitchPhase(task, new_mode, self.tracker, alternatives)
+        self.mode = new_mode
+        return self.switch.tick(obs)
 
     def cancel(self) -> None:
         if self.switch is not None:
@@ -608,43 +799,87 @@ class PushPhase:
             self._densified = True
             if len(self.path) > 1:
                 self.path = densify_object_path([box, *self.path], cfg.path_step)[1:]
+        if self._segment_start is None:
+            self._segment_start = box
         if self.switch is not None:
             out = self.switch.tick(obs)
             if out.status == FAILURE:
                 return out
             if out.status == SUCCESS:
                 task.note(obs, out.reason)
+                self.mode = self.switch.mode        # a fallback mode when the chosen one was unreachable
+                for m in self.switch.unreachable:
+                    if m.face != self.mode.face:
+                        self._unreachable[m.face] = box
                 self.switch = None
                 self._switched_at = box
                 self._best_time = obs.time          # the switch itself is not a stall
             return PhaseTick(out.command)
         final = self.path[-1]
-        final_dec = select_mode(box, task.box_size, final, self.mode.face, self.params, self.mode.anchor)
+        final_dec = select_mode(box, task.box_size, final, self.mode.face, self._segment_params(), self.mode.anchor)
+        if self.planned:
+            deviation = path_deviation(box, [self._segment_start or box, *self.path])
+            if deviation > cfg.max_path_deviation:
+                return PhaseTick(stow_command(), FAILURE,
+                                 f"box left the planned push path ({deviation:.2f} m off, segment "
+                                 f"{self.segment + 1}/{len(self.segments)} on the {self.mode.face} face)")
+        if self.planned and not self.last_segment:
+            if final_dec.reached or self._passed_segment_end(box):
+                return self._next_segment(obs, box, "reached")
+            if not self._progress(obs, box):
+                return self._next_segment(obs, box, f"stalled {final_dec.distance:.2f} m from its end")
         if final_dec.reached:
             return PhaseTick(stow_command(), SUCCESS,
                              f"object at target ({final_dec.distance:.3f} m, {math.degrees(final_dec.yaw_error):+.1f} deg)")
+        if self.planned and self._passed_segment_end(box):
+            if final_dec.distance <= cfg.accept_position_tolerance and \
+                    abs(final_dec.yaw_error) <= cfg.accept_yaw_tolerance:
+                return PhaseTick(stow_command(), SUCCESS,
+                                 f"object past its target, within the planner's tolerance ({final_dec.distance:.3f} m, "
+                                 f"{math.degrees(final_dec.yaw_error):+.1f} deg)")
+            task.note(obs, f"object past its target ({final_dec.distance:.2f} m, "
+                           f"{math.degrees(final_dec.yaw_error):+.0f} deg off): online face selection from here")
+            self._go_online()
+            final_dec = select_mode(box, task.box_size, final, self.mode.face, self.params, self.mode.anchor)
         if not self._progress(obs, box):
             return PhaseTick(stow_command(), FAILURE,
                              f"push stalled: object {final_dec.distance:.2f} m / "
                              f"{math.degrees(final_dec.yaw_error):+.0f} deg from its target")
         target = self.target(box)
-        # intermediate path poses: position and heading both count (Eq. 14 stage 2), so the box follows
-        # the heading profile of the path instead of meeting the final heading only at the end
-        dec = final_dec if target is final else select_mode(box, task.box_size, target, self.mode.face,
-                                                             replace(self.params, d_s=0.0), self.mode.anchor)
+        # intermediate path poses: Eq. 14 stage 1 (d_s = 0) steers the pushing direction onto the pursuit
+        # point. On a planned segment, once the box heading is more than ``segment_yaw_tolerance`` off the
+        # planned heading where the box is now (not the pursuit point's, which on a tight turn lies far
+        # ahead), stage 2 (d_s = inf) turns it back onto the plan's heading profile: stage 1 alone circles
+        # round a pursuit point beside a tight planned turn
+        ref, d_s = target, 0.0
+        if self.planned and target is not final:
+            local_yaw = self._local_heading(box)
+            if abs(wrap_angle(local_yaw - box.yaw)) > cfg.segment_yaw_tolerance:
+                ref, d_s = Pose2(target.x, target.y, local_yaw), math.inf
+        dec = final_dec if target is final else select_mode(box, task.box_size, ref, self.mode.face,
+                                                             replace(self.params, d_s=d_s), self.mode.anchor)
         new_mode = _restrict(task, dec.mode)
         change = mode_changed(replace(dec, mode=new_mode, face=new_mode.face), self.mode)
         if change == "switch" and self._holding(box, target):
             change = "none"
             new_mode = self.mode
+        if change == "switch" and self._face_unreachable(new_mode.face, box):
+            # that face had no room for the robot just now: keep the current face (best anchor on it)
+            # instead of driving round the box again and again
+            keep_params = self._segment_params() if target is final else replace(self.params, d_s=d_s)
+            keep = select_mode(box, task.box_size, ref, self.mode.face, forced_face_params(keep_params),
+                               self.mode.anchor)
+            new_mode = _restrict(task, keep.mode)
+            change = mode_changed(replace(keep, mode=new_mode, face=new_mode.face), self.mode)
         if change == "switch":
             if task.switches >= cfg.max_switches:
                 return PhaseTick(stow_command(), FAILURE, f"more than {cfg.max_switches} contact switches")
             task.switches += 1
             task.note(obs, f"switch {self.mode} -> {new_mode} (target {dec.distance:.2f} m away)")
+            alternatives = switch_alternatives(task, box, target, new_mode, self.mode.face, other_faces=True)
             self.mode = new_mode
             self.sliding = False
-            self.switch = SwitchPhase(task, new_mode, self.tracker)
+            self.switch = SwitchPhase(task, new_mode, self.tracker, alternatives)
             return self.switch.tick(obs)
         if change == "slide":
             self.mode = new_mode
@@ -671,12 +906,16 @@ class RetreatPhase(BackOffPhase):
 # --------------------------------------------------------------------------------------------------
 
 class PushExecutor:
-    """Approach -> contact -> push (with switching) for one box along an object path, tick by tick."""
+    """Approach -> contact -> push (with switching) for one box along an object path, tick by tick
+    (``modes``: the planner's mode per path pose, see :class:`PushPhase`)."""
 
     def __init__(self, task: PushTask, path: list[Pose2], first: ContactMode | None = None,
-                 approach: bool = True) -> None:
+                 approach: bool = True, modes: Sequence[ContactMode] | None = None) -> None:
         self.task = task
         self.path = list(path)
+        self.modes = list(modes or [])       # planned mode per path pose: push by the plan's face segments
+        if first is None and self.modes:
+            first = _restrict(task, self.modes[0])
         self.first = first
         self.tracker = PusherTracker(task)
         self.stage = "approach" if approach else "contact"
@@ -714,7 +953,7 @@ class PushExecutor:
             return ApproachPhase(self.task, self.mode)
         if stage == "contact":
             return ContactPhase(self.task, self.mode, self.tracker)
-        return PushPhase(self.task, self.path, self.mode, self.tracker)
+        return PushPhase(self.task, self.path, self.mode, self.tracker, self.modes)
 
     def cancel(self) -> None:
         cancel = getattr(self.phase, "cancel", None)

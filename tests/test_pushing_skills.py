@@ -52,12 +52,13 @@ class Run:
     """One executor run on a freshly loaded scene, recording what the tests check."""
 
     def __init__(self, client, scene: dict, path: list[Pose2], config: PushConfig,
-                 first: ContactMode | None = None, timeout: float = 40.0):
+                 first: ContactMode | None = None, timeout: float = 40.0,
+                 modes: list[ContactMode] | None = None):
         sc = scene_from_dict(scene)
         client.load_scene(scene)
         self.link = BackendLink(client, sc)
         self.task = PushTask(sc, "b", make_controller("analytic"), config)
-        self.executor = PushExecutor(self.task, path, first)
+        self.executor = PushExecutor(self.task, path, first, modes=modes)
         self.touched_while_repositioning = False
         obs = self.link.exchange(stow_command())
         self.start_box = obs.boxes["b"]
@@ -127,3 +128,45 @@ def test_centre_only_contact_fails_where_lcr_contact_recovers(client):
     assert not runs["center"].ok, runs["center"]
     dist, yaw_err = runs["center"].error_to(target)
     assert dist > 0.10 or yaw_err > 10.0, runs["center"]
+
+
+# --------------------------------------------------------------------------------------------------
+# planned face segments (the executive follows the relocation planner's modes)
+# --------------------------------------------------------------------------------------------------
+
+def corner_plan(right_anchor: str) -> tuple[list[Pose2], list[ContactMode]]:
+    """A planned corner: 1.0 m straight from the back face, then 0.8 m sideways (+y) from the right face."""
+    path = [Pose2(3.0 + 0.2 * k, 3.0, 0.0) for k in range(1, 6)] + [Pose2(4.0, 3.0 + 0.2 * k, 0.0) for k in range(1, 5)]
+    modes = [ContactMode("back", "C")] * 5 + [ContactMode("right", right_anchor)] + [ContactMode("right", "C")] * 3
+    return path, modes
+
+
+def walled_scene() -> dict:
+    """The box scene with a wall where the robot would stand to push the right face's R anchor at the
+    corner of :func:`corner_plan` (the C and L pre-contact poses stay free)."""
+    scene = box_scene()
+    scene["fixed"] = [{"id": "wall", "center": [4.85, 1.6], "size": [0.9, 1.4], "yaw": 0.0}]
+    return scene
+
+
+def test_planned_corner_switches_face_only_where_the_plan_does(client):
+    path, modes = corner_plan("C")
+    run = Run(client, box_scene(), path, PushConfig(async_planning=False), timeout=60.0, modes=modes)
+    assert run.ok, run
+    dist, yaw_err = run.error_to(path[-1])
+    assert dist <= 0.08 and yaw_err <= 8.0, run
+    assert run.task.switches == 1, run                                   # exactly the planned back -> right
+    assert any("(reached): back/C -> right/C" in line for line in run.task.log), run.task.log
+    assert not run.touched_while_repositioning, "the robot touched the box while driving around it"
+
+
+def test_blocked_planned_switch_falls_back_to_another_anchor_of_the_face(client):
+    path, modes = corner_plan("R")
+    run = Run(client, walled_scene(), path, PushConfig(async_planning=False), timeout=60.0, modes=modes)
+    assert run.ok, run
+    assert any("switch to right/R impossible" in line for line in run.task.log), run.task.log
+    assert any(line.endswith("switched to right/C") or line.endswith("switched to right/L")
+               for line in run.task.log), run.task.log
+    dist, yaw_err = run.error_to(path[-1])
+    assert dist <= 0.08 and yaw_err <= 8.0, run
+    assert run.task.switches == 1, run

@@ -2,8 +2,9 @@
 
 Per scene (spawned lock-step PyBullet backend, default options): success, executed hypothesis, sim time,
 wall time, replans, contact switches, goal error. Fig. 8 (Simulation Scene 2): discrete-contact pushing
-(L/C/R arm contact) executes the cheaper NAMO-A; robot-body pushing (no arm) is run on the same plan, then
-on the longer NAMO-B, with completion (sim) times. Every run's full output (report.json, pictures, tree
+(L/C/R arm contact) on the planner's choice (NAMO-A); robot-body pushing (no arm) on the planner's choice,
+then forced onto the longer NAMO-B, with completion (sim) times, how close each relocated box came to its
+planned target and the first execution failure (what made the executive replan). Every run's full output (report.json, pictures, tree
 log) lands in ``--out``.
 
     .venv/bin/python tools/bench_mission.py [--scenes a,b] [--skip-fig8] [--markdown FILE.md]
@@ -59,14 +60,17 @@ def scene_table(reports: list[MissionReport]) -> str:
 
 def fig8_table(rows: list[tuple[str, MissionReport]]) -> str:
     lines = ["| pushing | executed hypothesis (plans) | success | completion (sim) s | wall s | replans | "
-             "contact switches | why it failed |",
-             "|---|---|---|---|---|---|---|---|"]
+             "contact switches | relocated boxes: error to target m / deg | first execution failure |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for label, r in rows:
         history = " → ".join(r.plan_history) or "-"
-        why = "" if r.success else r.reason.replace("|", "/")[:140]
+        failures = list(r.execution_failures) or ([r.reason] if not r.success and r.reason else [])
+        why = failures[0].replace("|", "/")[:140] if failures else ""
+        boxes = ", ".join(f"{o.id} {_f(o.error_m, '.2f')} / {_f(o.error_deg, '.0f')}"
+                          for o in r.obstacles if o.target is not None) or "-"
         lines.append(f"| {label} | {history} | {'yes' if r.success else 'NO'} | "
                      f"{_f(r.sim_time_s) if r.success else '-'} | {_f(r.wall_time_s)} | {r.replans} | "
-                     f"{r.contact_switches} | {why} |")
+                     f"{r.contact_switches} | {boxes} | {why} |")
     return "\n".join(lines)
 
 
