@@ -44,17 +44,23 @@ def test_factory_selects_controllers_by_name():
         make_controller("mpc")
 
 
-def test_runtime_observation_equals_training_observation():
-    env = WBCTrainingEnv(6, seed=11)
-    rng = np.random.default_rng(0)
-    for _ in range(5):
-        env.step(rng.uniform(-1, 1, (6, 5)))
+def _stepped_env(n_envs: int, seed: int, rng_seed: int, steps: int):
+    """A training env after ``steps`` random actions, and the per-env inputs of its current state."""
+    env = WBCTrainingEnv(n_envs, seed=seed)
+    rng = np.random.default_rng(rng_seed)
+    for _ in range(steps):
+        env.step(rng.uniform(-1, 1, (n_envs, 5)))
     m = env.model
-    batch = env.observe()
     refs, vel, previews = m.reference(), m.reference_velocity(), m.previews()
     tcp, occ = m.tcp_world(), m.occupancy()
-    for i in range(6):
-        single = observation_from_input(control_input(m, i, refs, vel, previews, tcp, occ), env.prev_action[i])
+    return env, [control_input(m, i, refs, vel, previews, tcp, occ) for i in range(n_envs)]
+
+
+def test_runtime_observation_equals_training_observation():
+    env, inputs = _stepped_env(6, seed=11, rng_seed=0, steps=5)
+    batch = env.observe()
+    for i, inp in enumerate(inputs):
+        single = observation_from_input(inp, env.prev_action[i])
         np.testing.assert_allclose(single[0], batch[i], atol=1e-5)
 
 
@@ -144,15 +150,8 @@ def _mirrored_input(inp):
 
 
 def test_mirror_observation_is_the_observation_of_the_mirrored_situation():
-    env = WBCTrainingEnv(3, seed=21)
-    rng = np.random.default_rng(1)
-    for _ in range(8):
-        env.step(rng.uniform(-1, 1, (3, 5)))
-    m = env.model
-    refs, vel, previews = m.reference(), m.reference_velocity(), m.previews()
-    tcp, occ = m.tcp_world(), m.occupancy()
-    for i in range(3):
-        inp = control_input(m, i, refs, vel, previews, tcp, occ)
+    env, inputs = _stepped_env(3, seed=21, rng_seed=1, steps=8)
+    for i, inp in enumerate(inputs):
         prev = env.prev_action[i]
         direct = observation_from_input(_mirrored_input(inp), mirror_action(prev))
         np.testing.assert_allclose(mirror_observation(observation_from_input(inp, prev)), direct, atol=1e-5)
@@ -160,12 +159,7 @@ def test_mirror_observation_is_the_observation_of_the_mirrored_situation():
 
 
 def test_mirror_averaged_controller_is_mirror_symmetric():
-    env = WBCTrainingEnv(1, seed=8)
-    rng = np.random.default_rng(4)
-    for _ in range(6):
-        env.step(rng.uniform(-1, 1, (1, 5)))
-    m = env.model
-    inp = control_input(m, 0, m.reference(), m.reference_velocity(), m.previews(), m.tcp_world(), m.occupancy())
+    _env, (inp,) = _stepped_env(1, seed=8, rng_seed=4, steps=6)
     a = LearnedController(mirror=True).policy_action(inp)
     b = LearnedController(mirror=True).policy_action(_mirrored_input(inp))
     np.testing.assert_allclose(b, mirror_action(a), atol=1e-5)   # same decision, mirrored

@@ -279,21 +279,30 @@ def load_results(path: Path) -> dict[tuple[str, str], Result]:
     return out
 
 
-def markdown_table(results: dict[tuple[str, str], Result], methods: list[str], trials: int, controller: str,
-                   mass: float = 10.0) -> str:
-    head = "| Test | Setting | " + " | ".join(f"{METHOD_LABELS[m]} success (%) | {METHOD_LABELS[m]} T_comp (s) | "
-                                              f"{METHOD_LABELS[m]} TCP err med / p95 (cm)" for m in methods) + " |"
-    sep = "|---|---|" + "---:|---:|---:|" * len(methods)
-    lines = [head, sep]
+def _table_lines(column_labels: list[str], result_at) -> list[str]:
+    """Markdown lines of a Table II: one row per setting, success / T_comp / TCP error per labelled column.
+
+    ``result_at(setting_label, column_index)`` gives that cell's :class:`Result` or None.
+    """
+    head = "| Test | Setting | " + " | ".join(f"{lab} success (%) | {lab} T_comp (s) | {lab} TCP err med / p95 (cm)"
+                                              for lab in column_labels) + " |"
+    lines = [head, "|---|---|" + "---:|---:|---:|" * len(column_labels)]
     last_group = None
     for s in SETTINGS:
         group = s.group if s.group != last_group else ""
         last_group = s.group
         cells = []
-        for m in methods:
-            r = results.get((s.label, m))
+        for k in range(len(column_labels)):
+            r = result_at(s.label, k)
             cells += [f"{r.rate:.0f}" if r else "-", r.time_text() if r else "-", r.tcp_text() if r else "-"]
         lines.append(f"| {group} | {s.label} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def markdown_table(results: dict[tuple[str, str], Result], methods: list[str], trials: int, controller: str,
+                   mass: float = 10.0) -> str:
+    lines = _table_lines([METHOD_LABELS[m] for m in methods],
+                         lambda setting, k: results.get((setting, methods[k])))
     notes = (f"\n{trials} trials per setting, {TIMEOUT:g} s timeout (sim time, from the robot's start 1.5 m behind "
              f"the box, approach and contact included). Success: box centre within {POSITION_TOL:.2f} m and heading "
              f"within {YAW_TOL_DEG:g} deg of the target 2.0 m ahead (heading 0). T_comp: mean ± std over the "
@@ -337,18 +346,7 @@ def plot(results: dict[tuple[str, str], Result], methods: list[str], path: Path)
 def comparison_table(runs: dict[str, dict[tuple[str, str], Result]], method: str) -> str:
     """Markdown: one row per setting, success / T_comp / TCP error of each labelled run (same method)."""
     labels = list(runs)
-    head = "| Test | Setting | " + " | ".join(f"{lab} success (%) | {lab} T_comp (s) | {lab} TCP err med / p95 (cm)"
-                                              for lab in labels) + " |"
-    lines = [head, "|---|---|" + "---:|---:|---:|" * len(labels)]
-    last_group = None
-    for s in SETTINGS:
-        group = s.group if s.group != last_group else ""
-        last_group = s.group
-        cells = []
-        for lab in labels:
-            r = runs[lab].get((s.label, method))
-            cells += [f"{r.rate:.0f}" if r else "-", r.time_text() if r else "-", r.tcp_text() if r else "-"]
-        lines.append(f"| {group} | {s.label} | " + " | ".join(cells) + " |")
+    lines = _table_lines(labels, lambda setting, k: runs[labels[k]].get((setting, method)))
     return "\n".join(lines) + f"\n\nMethod {METHOD_LABELS[method]}; columns as in each run's table.md.\n"
 
 
