@@ -34,6 +34,7 @@ from namo_bt.bt import keys as K
 from namo_bt.bt.service import PlanNamoService
 from namo_bt.bt.substitution import Substitution
 from namo_bt.errors import UserError
+from namo_bt.pushers import PUSHERS
 from namo_bt.report import MissionReport, ObstacleReport, goal_reached, hypothesis_json, relocation_targets
 from namo_bt.scene import Scene, load_scene
 from namo_bt.world_source import PERCEPTION_MODES, Trajectory, make_world_source
@@ -42,7 +43,6 @@ log = logging.getLogger(__name__)
 
 CONTROLLERS = ("analytic", "learned")
 PLANNERS = ("hybrid-astar", "ompl")
-PUSHERS = ("lcr", "center", "body")
 
 
 @dataclass
@@ -56,6 +56,7 @@ class MissionConfig:
     realtime: bool = False                    # spawned backend in real time instead of lock-step
     controller: str = "analytic"
     pusher: str = "lcr"                       # lcr (L/C/R arm contact) | center (arm, centre only) | body (no arm)
+    plan_pusher: str | None = None            # plan relocations for this pusher instead (None: ``pusher``)
     hypothesis: str | None = None             # execute this hypothesis label when feasible (default: cheapest)
     perception: str = "ground-truth"
     planner: str = "hybrid-astar"
@@ -197,7 +198,7 @@ class Recorder:
 
 @dataclass
 class MissionPlanningService(PlanNamoService):
-    """The real planning service with two mission-level additions.
+    """The real planning service (planning for the mission's ``pusher``) with two mission-level additions.
 
     * Backing-off space: after a failed push the robot stands against the box, and a plan from that pose
       often finds nothing (its footprint touches the box). When nothing is feasible from the observed pose,
@@ -290,6 +291,8 @@ class Mission:
             raise UserError(f"--perception {c.perception!r}: expected one of {', '.join(PERCEPTION_MODES)}")
         if c.pusher not in PUSHERS:
             raise UserError(f"--pusher {c.pusher!r}: expected one of {', '.join(PUSHERS)}")
+        if c.plan_pusher is not None and c.plan_pusher not in PUSHERS:
+            raise UserError(f"--plan-pusher {c.plan_pusher!r}: expected one of {', '.join(PUSHERS)}")
         if c.planner not in PLANNERS:
             raise UserError(f"--planner {c.planner!r}: expected one of {', '.join(PLANNERS)}")
         if c.timeout_s is not None and c.timeout_s <= 0:
@@ -397,7 +400,7 @@ class Mission:
         self.source = make_world_source(c.perception, self.link, scene)
         self.planning = MissionPlanningService(planner=c.planner, seed=c.seed,
                                                expander=build_expander(not c.dependency_expansion),
-                                               prefer=c.hypothesis)
+                                               prefer=c.hypothesis, pusher=c.plan_pusher or c.pusher)
         assert self.out_dir is not None
         self._jsonl = JsonlSink(self.out_dir / "tree.jsonl")
         self._publisher = ZenohSnapshotPublisher(self.client.session, c.robot)
@@ -589,7 +592,8 @@ class Mission:
             ticks=outcome.ticks if outcome is not None else 0,
             faults=[str(f) for f in (outcome.faults if outcome is not None else [])],
             execution_failures=list(failures), robot_stopped=getattr(self, "robot_stopped", None),
-            settings={"controller": c.controller, "pusher": c.pusher, "hypothesis": c.hypothesis,
+            settings={"controller": c.controller, "pusher": c.pusher, "plan_pusher": c.plan_pusher or c.pusher,
+                      "hypothesis": c.hypothesis,
                       "perception": c.perception, "planner": c.planner,
                       "seed": c.seed, "backend": c.connect or ("spawned, real time" if c.realtime else
                                                                 "spawned, lock-step"),

@@ -55,6 +55,7 @@ from namo_bt.control.interface import ControlInput, WholeBodyController
 from namo_bt.geometry import Pose2, footprint_polygon, rectangle_polygon, wrap_angle
 from namo_bt.planning.grid import OccupancyGrid, densify_poses
 from namo_bt.planning.navigation import NavResult, plan_path
+from namo_bt.pushers import body_contact_pose  # shared with the planner
 from namo_bt.robot_model import ARM_STOW, ROBOT
 from namo_bt.scene import Scene
 from namo_bt.transport.messages import Command
@@ -170,14 +171,6 @@ def _clamp_tracks(left: float, right: float) -> tuple[float, float]:
 # --------------------------------------------------------------------------------------------------
 # geometry of the pusher
 # --------------------------------------------------------------------------------------------------
-
-def body_contact_pose(box: Pose2, size: tuple[float, ...], mode: ContactMode, standoff: float = 0.0) -> Pose2:
-    """Base pose with the centre of the base's front edge on the mode's anchor (``standoff`` m back)."""
-    ax, ay = anchor_world(box, size, mode)
-    heading = push_heading(box, mode.face)
-    back = ROBOT.front_x + standoff
-    return Pose2(ax - back * math.cos(heading), ay - back * math.sin(heading), heading)
-
 
 def pre_contact_pose(task: PushTask, box: Pose2, mode: ContactMode, standoff: float) -> Pose2:
     if task.config.contact == "body":

@@ -2,10 +2,13 @@
 
 Per scene (spawned lock-step PyBullet backend, default options): success, executed hypothesis, sim time,
 wall time, replans, contact switches, goal error. Fig. 8 (Simulation Scene 2): discrete-contact pushing
-(L/C/R arm contact) on the planner's choice (NAMO-A); robot-body pushing (no arm) on the planner's choice,
-then forced onto the longer NAMO-B, with completion (sim) times, how close each relocated box came to its
-planned target and the first execution failure (what made the executive replan). Every run's full output (report.json, pictures, tree
-log) lands in ``--out``.
+(L/C/R arm contact) on the planner's choice; robot-body pushing (no arm) executing that same L/C/R plan, as
+in the paper; then the centre-anchor-only arm ablation and robot-body pushing on plans made for them (the
+planner plans each relocation for the pusher's modes and contact base poses, ``namo_bt.pushers``), and
+robot-body pushing forced onto the longer NAMO-B; with
+completion (sim) times, how close each relocated box came to its planned target and the first execution
+failure (what made the executive replan). Every run's full output (report.json, pictures, tree log) lands
+in ``--out``.
 
     .venv/bin/python tools/bench_mission.py [--scenes a,b] [--skip-fig8] [--markdown FILE.md]
 """
@@ -22,17 +25,21 @@ from namo_bt.report import MissionReport
 from namo_bt.scene import builtin_scene_names
 
 FIG8_SCENE = "paper-scene-2"
-FIG8_RUNS = (("lcr", None, "discrete contact (L/C/R), planner's choice"),
-             ("body", None, "robot-body pushing, planner's choice"),
-             ("body", "NAMO-B", "robot-body pushing, NAMO-B forced"))
+#: (pusher, pusher the relocations are planned for, forced hypothesis, label)
+FIG8_RUNS = (("lcr", "lcr", None, "discrete contact (L/C/R), planner's choice"),
+             ("body", "lcr", None, "robot-body pushing on the L/C/R plan (the paper's setting)"),
+             ("center", "center", None, "arm, centre anchor only, planned for it"),
+             ("body", "body", None, "robot-body pushing, planned for it"),
+             ("body", "body", "NAMO-B", "robot-body pushing, planned for it, NAMO-B forced"))
 
 
-def run_one(scene: str, out: Path, *, controller: str, pusher: str = "lcr", hypothesis: str | None = None,
-            timeout_s: float, pictures: bool) -> MissionReport:
-    print(f"[bench] {scene} (pusher {pusher}{', ' + hypothesis if hypothesis else ''}) ...", file=sys.stderr,
-          flush=True)
-    config = MissionConfig(scene=scene, out_dir=out, controller=controller, pusher=pusher, hypothesis=hypothesis,
-                           quiet=True, pictures=pictures, animation=False, timeout_s=timeout_s)
+def run_one(scene: str, out: Path, *, controller: str, pusher: str = "lcr", plan_pusher: str | None = None,
+            hypothesis: str | None = None, timeout_s: float, pictures: bool) -> MissionReport:
+    planned = f", planned for {plan_pusher}" if plan_pusher and plan_pusher != pusher else ""
+    print(f"[bench] {scene} (pusher {pusher}{planned}{', ' + hypothesis if hypothesis else ''}) ...",
+          file=sys.stderr, flush=True)
+    config = MissionConfig(scene=scene, out_dir=out, controller=controller, pusher=pusher, plan_pusher=plan_pusher,
+                           hypothesis=hypothesis, quiet=True, pictures=pictures, animation=False, timeout_s=timeout_s)
     report = Mission(config).run()
     if report.exit_code in (130, 143):              # Ctrl-C / SIGTERM: stop the whole benchmark
         raise SystemExit(report.exit_code)
@@ -95,10 +102,11 @@ def main(argv: list[str] | None = None) -> int:
         parts.append(f"### Built-in scenes (controller {args.controller}, lock-step PyBullet)\n\n" + scene_table(reports))
     if not args.skip_fig8:
         rows = []
-        for pusher, hyp, label in FIG8_RUNS:
-            name = f"fig8-{pusher}-{hyp or 'auto'}"
+        for pusher, plan_pusher, hyp, label in FIG8_RUNS:
+            name = f"fig8-{pusher}-plan-{plan_pusher}-{hyp or 'auto'}"
             rows.append((label, run_one(FIG8_SCENE, out / name, controller=args.controller, pusher=pusher,
-                                        hypothesis=hyp, timeout_s=args.timeout, pictures=not args.no_pictures)))
+                                        plan_pusher=plan_pusher, hypothesis=hyp, timeout_s=args.timeout,
+                                        pictures=not args.no_pictures)))
         parts.append(f"### Fig. 8: {FIG8_SCENE}, discrete contact vs robot-body pushing\n\n" + fig8_table(rows))
     text = "\n\n".join(parts) + f"\n\n(total wall time {time.monotonic() - t0:.0f} s)\n"
     print(text)

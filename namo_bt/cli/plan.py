@@ -12,6 +12,7 @@ from pathlib import Path
 
 from namo_bt.errors import UserError
 from namo_bt.planning import dependencies
+from namo_bt.pushers import PUSHERS
 from namo_bt.scene import load_scene
 
 
@@ -22,6 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--planner", choices=("hybrid-astar", "ompl"), default="hybrid-astar",
                         help="navigation planner backend (default: hybrid-astar)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--pusher", choices=PUSHERS, default="lcr",
+                        help="plan relocations for this pusher: lcr (arm, L/C/R anchors; default), center (arm, "
+                             "centre anchor only), body (no arm: the base front pushes)")
     parser.add_argument("--no-dependency-expansion", action="store_true",
                         help="do not try auxiliary relocations (LLM/geometric dependency expansion)")
     parser.add_argument("--quiet", "-q", action="store_true", help="no progress messages on stderr")
@@ -53,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
 
     expander = dependencies.expander_from_args(args)
     try:
-        plan = plan_namo(scene, planner=args.planner, seed=args.seed, expander=expander, progress=progress)
+        plan = plan_namo(scene, planner=args.planner, seed=args.seed, expander=expander, progress=progress,
+                         pusher=args.pusher)
     finally:
         if expander is not None and hasattr(expander, "close"):
             expander.close()

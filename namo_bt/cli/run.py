@@ -32,6 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pusher", choices=PUSHERS, default="lcr",
                         help="pushing method: lcr (arm, L/C/R anchors; default), center (arm, centre anchor only), "
                              "body (no arm: the base front pushes)")
+    parser.add_argument("--plan-pusher", choices=PUSHERS,
+                        help="plan the relocations for this pusher instead of --pusher (e.g. execute an L/C/R "
+                             "plan with body pushing, as in the paper's Fig. 8)")
     parser.add_argument("--hypothesis", metavar="LABEL",
                         help="execute this hypothesis (e.g. NAMO-B) when it is feasible instead of the cheapest")
     parser.add_argument("--perception", choices=PERCEPTION_MODES, default="ground-truth",
@@ -53,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     config = MissionConfig(
         scene=args.scene, out_dir=Path(args.out) if args.out else None,
         report_path=Path(args.report) if args.report else None, connect=args.connect, realtime=args.realtime,
-        controller=args.controller, pusher=args.pusher, hypothesis=args.hypothesis, perception=args.perception, planner=args.planner, seed=args.seed,
+        controller=args.controller, pusher=args.pusher, plan_pusher=args.plan_pusher, hypothesis=args.hypothesis, perception=args.perception, planner=args.planner, seed=args.seed,
         substitution=substitution_from_args(args), dependency_expansion=not args.no_dependency_expansion,
         timeout_s=args.timeout, robot=args.robot, quiet=args.quiet, verbose=args.verbose,
         pictures=not args.no_pictures, animation=not (args.no_pictures or args.no_gif),

@@ -270,14 +270,17 @@ class DependencyExpander:
 def manipulation_space(world: Scene, obstacle_id: str, relocation_kwargs: Mapping[str, Any] | None = None
                        ) -> Polygon | None:
     """The region a robot may need to push ``obstacle_id`` from any face: its footprint grown by the robot's
-    length behind the contact (TCP reach + standoff + base length + safety margin)."""
+    length behind the contact (the pusher's reach — arm TCP or base front — + standoff + base length +
+    safety margin)."""
     try:
         box = world.movable_by_id(obstacle_id)
     except KeyError:
         return None
     params = (relocation_kwargs or {}).get("params")
-    standoff = getattr(getattr(params, "push", None), "standoff", DEFAULT_STANDOFF)
-    reach = ROBOT.push_tcp_forward + standoff + world.robot.footprint[0] / 2.0 + world.planner.safety_margin
+    push = getattr(params, "push", None)
+    standoff = getattr(push, "standoff", DEFAULT_STANDOFF)
+    pusher_reach = getattr(getattr(push, "pusher", None), "reach", ROBOT.push_tcp_forward)
+    reach = pusher_reach + standoff + world.robot.footprint[0] / 2.0 + world.planner.safety_margin
     return box.polygon.buffer(reach, join_style="mitre")
 
 

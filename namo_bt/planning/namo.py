@@ -10,6 +10,8 @@ of the relocations' J_man (execution: approach and push each box in order, then 
 Phi_nav for blocker i is checked from the robot pose after its push to the robot goal in the updated world
 with the blockers not yet relocated left out (they will be moved next), so no box is parked where it cuts
 the rest of the route; the boxes' targets must also stay out of the reference corridor (``protect``).
+Relocations are planned for the pusher that will execute them (``pusher``: its contact modes and robot base
+poses, :mod:`namo_bt.pushers`), so a hypothesis is only feasible when that pusher can carry it out.
 
 Dependency-expansion hook (Eq. 10)
 ----------------------------------
@@ -40,6 +42,7 @@ from namo_bt.planning.blockers import ReferencePath, infer_blockers
 from namo_bt.planning.box_raster import densify, path_length
 from namo_bt.planning.relocation import Relocation, RelocationParams, RelocationResult, plan_relocation
 from namo_bt.planning.world_nav import NavContext
+from namo_bt.pushers import Pusher
 from namo_bt.scene import Scene
 
 Expander = Callable[[Scene, str, RelocationResult, dict], Any]
@@ -99,24 +102,32 @@ class NamoPlan:
     timing_s: dict[str, float]
     reference_paths: list[ReferencePath] = field(default_factory=list)
     nav_queries: int = 0
+    pusher: str = "lcr"                     # the pusher the relocations were planned for
+
+    def _pusher_note(self) -> str:
+        return "" if self.pusher == "lcr" else f" (pusher {self.pusher})"
 
     @property
     def selected_hypothesis(self) -> Hypothesis | None:
         return None if self.selected is None else self.hypotheses[self.selected]
 
     def to_json(self) -> dict:
-        return {
+        """The DESIGN.md plan document; a ``pusher`` entry is added when it is not the default ``lcr``."""
+        out: dict[str, Any] = {
             "scene": self.scene.name,
             "selected": self.selected,
             "hypotheses": [h.to_json() for h in self.hypotheses],
             "timing_s": {k: round(v, 4) for k, v in self.timing_s.items()},
         }
+        if self.pusher != "lcr":
+            out["pusher"] = self.pusher
+        return out
 
     def table(self) -> str:
         """A Table-I-like summary: one row per hypothesis, the selected one marked with '*'."""
         def num(v: float | None) -> str:
             return "-" if v is None else f"{v:.2f}"
-        rows = [f"scene: {self.scene.name}",
+        rows = [f"scene: {self.scene.name}{self._pusher_note()}",
                 f"  {'':1} {'#':>2}  {'Strategy':<16} {'Feasible':<8} {'J_nav':>8} {'J_man':>8} {'J_total':>8}  "
                 f"{'Blockers':<12} Note"]
         for i, h in enumerate(self.hypotheses):
@@ -233,15 +244,19 @@ class _BlockerSequencer:
 
 def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, expander: Expander | None = None,
               progress: Progress | None = None, max_reference_paths: int = 3,
-              params: RelocationParams | None = None, nav_time_limit: float = 30.0) -> NamoPlan:
+              params: RelocationParams | None = None, nav_time_limit: float = 30.0,
+              pusher: str | Pusher | None = None) -> NamoPlan:
     """Plan a NAMO mission: all hypotheses of Eq. 2 and the selection of Eq. 3 (see module docstring).
+
+    ``pusher`` (``lcr`` | ``center`` | ``body`` or a :class:`~namo_bt.pushers.Pusher`) replaces the pusher of
+    ``params`` (default: that of ``params``, i.e. L/C/R arm contact).
 
     Every search is bounded by effort (expansion budgets), so the plan depends only on the scene, planner
     and seed; ``nav_time_limit`` (s) is only a safety net per navigation query (reported as ``timeout``).
     """
     t0 = time.perf_counter()
     nav = NavContext(planner=planner, seed=seed, time_limit=nav_time_limit)
-    params = params or RelocationParams()
+    params = (params or RelocationParams()).for_pusher(pusher)
     pl = scene.planner
     start, goal = scene.robot.start, scene.robot.goal
     say = progress or (lambda _msg: None)
@@ -297,4 +312,4 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
     selected = min(feasible, key=lambda i: (hyps[i].J_total, i)) if feasible else None
     total = time.perf_counter() - t0
     say(f"done in {total:.2f} s ({nav.queries} navigation queries)")
-    return NamoPlan(scene, hyps, selected, {"total": total}, refs, nav.queries)
+    return NamoPlan(scene, hyps, selected, {"total": total}, refs, nav.queries, params.pusher.kind)

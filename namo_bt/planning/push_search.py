@@ -3,9 +3,12 @@
 Each transition q_k -> q_k+1 is one short push of pusher travel ``step`` in one mode m = (face, anchor),
 its object motion given by the quasi-static sticking model (:func:`namo_bt.contact.sticking_motion`).
 A transition is admissible when the box at q_k+1 is collision-free and the robot base pose the mode needs
-(:func:`namo_bt.contact.contact_base_pose`) is collision-free at q_k and q_k+1; a mode change additionally
-needs the pre-contact (stand-off) poses of both modes free. The search is weighted A* on a discretised
-state lattice with cost alpha * object travel + beta per switch + gamma * estimated robot repositioning.
+(``PushSearchParams.pusher``: the arm's :func:`namo_bt.contact.contact_base_pose` or the base front's
+:func:`namo_bt.pushers.body_contact_pose`) is collision-free at q_k and q_k+1; a mode change additionally
+needs the pre-contact (stand-off) poses of both modes free. The modes are the pusher's own
+(:class:`namo_bt.pushers.Pusher`: all faces x L/C/R, or x C only for the centre and body pushers). The
+search is weighted A* on a discretised state lattice with cost alpha * object travel + beta per switch +
+gamma * estimated robot repositioning.
 """
 
 from __future__ import annotations
@@ -17,10 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from namo_bt.contact import ALL_MODES, ContactMode, contact_base_pose, sticking_motion
+from namo_bt.contact import FACES, ContactMode, sticking_motion
 from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.box_raster import ObstacleRaster, RectCSpace
 from namo_bt.planning.grid import OccupancyGrid, cell_graph
+from namo_bt.pushers import LCR, Pusher
 
 #: Box corners by the two faces they join (object frame signs).
 _CORNERS = {"front-left": (1, 1), "left-back": (-1, 1), "back-right": (-1, -1), "right-front": (1, -1)}
@@ -65,6 +69,7 @@ class PushSearchParams:
     lattice_xy: float = 0.08
     lattice_yaw: float = math.radians(8.0)
     budget_per_metre: float = 90.0       # expansion budget grows with the target distance
+    pusher: Pusher = LCR                 # what executes the pushes: its modes and contact base poses
 
 
 @dataclass
@@ -87,20 +92,24 @@ class PushPlan:
 
 @dataclass
 class PushSearchFailure:
-    reason: str               # "no_contact_space" | "exhausted" | "budget"
+    reason: str               # "no_contact_space" | "not_approachable" | "unreachable" | "cannot_turn" | ...
     expansions: int
 
 
 class ModeTable:
-    """Per-mode constants for one box size: object-frame motion and contact/pre-contact base poses."""
+    """Per-mode constants for one box size and pusher: object-frame motion and contact/pre-contact base
+    poses of each of the pusher's modes."""
 
-    def __init__(self, size: tuple[float, ...], step: float, standoff: float):
-        self.modes = ALL_MODES
-        self.motion = np.array([sticking_motion(size, m, step) for m in ALL_MODES])      # (M, 3)
+    def __init__(self, size: tuple[float, ...], step: float, standoff: float, pusher: Pusher = LCR):
+        self.pusher = pusher
+        self.modes = pusher.modes
+        #: face index (in FACES) of each mode: search states differ by face, not by anchor
+        self.face_index = np.array([FACES.index(m.face) for m in self.modes])
+        self.motion = np.array([sticking_motion(size, m, step) for m in self.modes])      # (M, 3)
         origin = Pose2(0.0, 0.0, 0.0)
-        self.contact = np.array([contact_base_pose(origin, size, m).as_tuple() for m in ALL_MODES])
-        self.precontact = np.array([contact_base_pose(origin, size, m, standoff).as_tuple() for m in ALL_MODES])
-        m = len(ALL_MODES)
+        self.contact = np.array([pusher.contact_pose(origin, size, m).as_tuple() for m in self.modes])
+        self.precontact = np.array([pusher.contact_pose(origin, size, m, standoff).as_tuple() for m in self.modes])
+        m = len(self.modes)
         #: contact pose after each mode's step, in the frame of the box before it
         self.after_contact = np.array([Pose2(*self.motion[k]).compose(*self.contact[k]).as_tuple()
                                        for k in range(m)]).reshape(m, 3)
@@ -143,7 +152,7 @@ class PushSearch:
         self.margin = robot_margin
         self.alpha, self.beta, self.gamma = alpha, beta, gamma
         self.p = params or PushSearchParams()
-        self.table = ModeTable(size, self.p.step, self.p.standoff)
+        self.table = ModeTable(size, self.p.step, self.p.standoff, self.p.pusher)
         self.robot_cs = RectCSpace(raster, robot_footprint[0], robot_footprint[1], robot_margin)
         self.box_cs = RectCSpace(raster, size[0], size[1], self.p.box_clearance)
         from scipy import ndimage
@@ -159,6 +168,8 @@ class PushSearch:
         self._geo: np.ndarray | None = None
         self._graph = None
         self._geo_flat: tuple | None = None
+        #: whether any mode turns the box (centre-only pushers cannot: their plans keep the box heading)
+        self.can_turn = bool(np.max(np.abs(self.table.motion[:, 2])) > 1e-9)
         self.max_dtheta = float(np.max(np.abs(self.table.motion[:, 2]))) or 1e-6
         self.min_travel = float(np.min(np.hypot(self.table.motion[:, 0], self.table.motion[:, 1])))
 
@@ -206,7 +217,7 @@ class PushSearch:
         return [m for m, good in zip(self.table.modes, ok, strict=False) if good]
 
     def precontact_pose(self, pose: Pose2, mode: ContactMode) -> Pose2:
-        return contact_base_pose(pose, self.size, mode, self.p.standoff)
+        return self.p.pusher.contact_pose(pose, self.size, mode, self.p.standoff)
 
     def switch_plausible(self, q: tuple[float, float, float], face_a: str, face_b: str) -> bool:
         """Cheap, optimistic test that the robot can walk around the box from face_a to face_b: the corner
@@ -310,6 +321,8 @@ class PushSearch:
         The search is bounded by its expansion budget only, so its answer depends on the inputs alone.
         """
         p = self.p
+        if not self.can_turn and abs(wrap_angle(goal.yaw - start.yaw)) > p.yaw_tol:
+            return PushSearchFailure("cannot_turn", 0)
         tab = self.table
         modes = tab.modes
         n_modes = len(modes)
@@ -336,10 +349,11 @@ class PushSearch:
         max_step = float(np.max(np.hypot(tab.motion[:, 0], tab.motion[:, 1])))
         inv_xy, inv_yaw = 1.0 / p.lattice_xy, 1.0 / p.lattice_yaw
         faces = [m.face for m in modes]
+        face_index = tab.face_index.tolist()
         arange = np.arange(n_modes)
 
         def key(q: tuple[float, float, float], m: int) -> tuple[int, int, int, int]:
-            face = -1 if m < 0 else m // 3      # states differ by face, not by anchor (fewer duplicates)
+            face = -1 if m < 0 else face_index[m]   # states differ by face, not by anchor (fewer duplicates)
             return (round(q[0] * inv_xy), round(q[1] * inv_xy), round(q[2] * inv_yaw), face)
 
         # node: (pose tuple, mode index or -1); parents stored by key

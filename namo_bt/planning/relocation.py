@@ -6,10 +6,14 @@ first, several yaws). Each candidate goes through, cheapest check first:
 1. placement: inside the bounds, clear of fixed obstacles and other movables, outside the protected route
    corridor (``protect``);
 2. object push path (Eq. 7) by :mod:`namo_bt.planning.push_search`, whose transitions already require the
-   robot base pose of every mode (``contact_base_pose``) to be collision-free (first line of Eq. 9);
+   robot base pose of every mode to be collision-free (first line of Eq. 9);
 3. Phi_nav (Eq. 8): from the robot pose after the push to ``next_goal`` in the updated world;
 4. Phi_man contact switches (second line of Eq. 9): navigation from the robot's approach pose to the first
    pre-contact pose, and at every mode change around the box (box at that pose) — a navigation query.
+
+Modes and robot base poses are those of the pusher that will execute the push
+(``RelocationParams.push.pusher``, :class:`namo_bt.pushers.Pusher`): a centre-only pusher gets only its four
+modes, and, since it cannot turn the box, only candidates with the box's current heading.
 
 Feasible candidates are ranked by J_man = alpha L_o + beta N_sw + gamma L_r (Eq. 9), L_r = approach +
 repositioning path length. Every rejected candidate is recorded with the obstacles responsible so the
@@ -20,12 +24,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from shapely.geometry import Polygon
 
-from namo_bt.contact import ContactMode, contact_base_pose, inward_normal, select_face
+from namo_bt.contact import ContactMode, inward_normal, select_face
 from namo_bt.geometry import Pose2, footprint_polygon, wrap_angle
 from namo_bt.planning.blockers import sweep_corridor
 from namo_bt.planning.box_raster import ObstacleRaster, path_length
@@ -37,6 +41,7 @@ from namo_bt.planning.push_search import (
     compose_many,
 )
 from namo_bt.planning.world_nav import NavContext
+from namo_bt.pushers import Pusher, pusher_capability
 from namo_bt.scene import OVERLAP_TOLERANCE, Scene
 
 REJECTION_KINDS = ("out_of_bounds", "placement_occupied", "in_route_corridor", "push_path_blocked",
@@ -55,6 +60,17 @@ class RelocationParams:
     push: PushSearchParams = field(default_factory=PushSearchParams)
     nav_time_limit: float = 30.0                    # safety net per sub-query (effort budgets decide)
     switch_retries: int = 1                         # lazy re-searches after an unreachable contact switch
+
+    @property
+    def pusher(self) -> Pusher:
+        """The pusher the relocations are planned for (``push.pusher``)."""
+        return self.push.pusher
+
+    def for_pusher(self, kind: str | Pusher | None) -> RelocationParams:
+        """These parameters planning for ``kind`` (a name or capability; None keeps the current one)."""
+        if kind is None:
+            return self
+        return replace(self, push=replace(self.push, pusher=pusher_capability(kind)))
 
 
 @dataclass(frozen=True)
@@ -116,15 +132,17 @@ class RelocationResult:
 
 # ======================================================================================================
 
-def candidate_targets(box_pose: Pose2, params: RelocationParams) -> list[list[Pose2]]:
-    """Candidate targets grouped by ring (near first); several yaws per position."""
+def candidate_targets(box_pose: Pose2, params: RelocationParams, can_turn: bool = True) -> list[list[Pose2]]:
+    """Candidate targets grouped by ring (near first); several yaws per position (only the current one when
+    the pusher cannot turn the box)."""
     rings = []
+    yaw_offsets = params.yaw_offsets_deg if can_turn else (0.0,)
     for r in params.ring_radii:
         n = max(8, int(math.ceil(2 * math.pi * r / params.ring_spacing)))
         ring = []
         for j in range(n):
             phi = box_pose.yaw + 2 * math.pi * j / n
-            for dyaw in params.yaw_offsets_deg:
+            for dyaw in yaw_offsets:
                 ring.append(Pose2(box_pose.x + r * math.cos(phi), box_pose.y + r * math.sin(phi),
                                   wrap_angle(box_pose.yaw + math.radians(dyaw))))
         rings.append(ring)
@@ -157,6 +175,7 @@ class _Planner:
         self.params = params
         self.nav = nav
         self.others = [m for m in world.movable if m.id != obstacle_id]
+        self.pusher = params.pusher
         # polygons are rebuilt on every access of ``.polygon``: keep them (with their bounds for a cheap
         # pre-test) for the thousands of overlap tests of one relocation
         self._other_polys = [(m.id, m.polygon) for m in self.others]
@@ -252,9 +271,8 @@ class _Planner:
         sweep = self.box.polygon_at(start).union(self.box.polygon_at(target)).convex_hull
         face = _face_towards(start, target)
         for q in (start, target):
-            for anchor in ("C",):
-                sweep = sweep.union(self.robot_region(contact_base_pose(q, self.box.size, ContactMode(face, anchor),
-                                                                        self.params.push.standoff)))
+            pose = self.pusher.contact_pose(q, self.box.size, ContactMode(face, "C"), self.params.push.standoff)
+            sweep = sweep.union(self.robot_region(pose))
         return self.movables_hit(sweep) + self.fixed_hit(sweep)
 
     # --- full evaluation -------------------------------------------------------------------------------
@@ -265,7 +283,7 @@ class _Planner:
         if not self.search.admissible_modes(target):
             region = Polygon()
             for m in self.search.table.modes:
-                region = region.union(self.robot_region(contact_base_pose(target, self.box.size, m)))
+                region = region.union(self.robot_region(self.pusher.contact_pose(target, self.box.size, m)))
             return RejectedCandidate(target, "approach_blocked", self.movables_hit(region) + self.fixed_hit(region),
                                      "no contact mode has room for the robot at the target")
         banned: list[tuple[float, float, str]] = []
@@ -278,6 +296,9 @@ class _Planner:
                 if found.reason == "not_approachable":
                     return RejectedCandidate(target, "approach_blocked", self.separation_culprits(),
                                              "the robot cannot reach any usable face of the box")
+                if found.reason == "cannot_turn":
+                    return RejectedCandidate(target, "push_path_blocked", (),
+                                             f"the {self.pusher.kind} pusher cannot turn the box")
                 if found.reason == "no_contact_space":
                     culprits = self.contact_space_culprits()
                     return RejectedCandidate(target, "approach_blocked", culprits,
@@ -293,7 +314,7 @@ class _Planner:
     def contact_space_culprits(self) -> tuple[str, ...]:
         region = Polygon()
         for m in self.search.table.modes:
-            region = region.union(self.robot_region(contact_base_pose(self.box.pose, self.box.size, m)))
+            region = region.union(self.robot_region(self.pusher.contact_pose(self.box.pose, self.box.size, m)))
         return self.movables_hit(region) + self.fixed_hit(region)
 
     def verify(self, target: Pose2, plan: PushPlan) -> Relocation | RejectedCandidate:
@@ -310,17 +331,18 @@ class _Planner:
             return RejectedCandidate(target, "in_route_corridor", (), "reached pose still blocks the route corridor")
         segs = segments_of(plan.modes)
         size = self.box.size
+        base_pose = self.pusher.contact_pose
         standoff = self.params.push.standoff
         tl = self.params.nav_time_limit
         # Phi_nav (Eq. 8): downstream navigation in the updated world
-        robot_after = contact_base_pose(final, size, segs[-1][2], standoff)
+        robot_after = base_pose(final, size, segs[-1][2], standoff)
         down_world = world_after.without_movables(self.ignore) if self.ignore else world_after
         down = self.nav.plan(down_world, robot_after, self.next_goal, time_limit=tl)
         if not down.ok:
             return RejectedCandidate(target, "no_downstream_path", self.downstream_culprits(down_world, robot_after),
                                      f"no path from the post-push pose to the next goal ({down.status})")
         # Phi_man: approach and every contact switch are navigable around the box
-        approach_pose = contact_base_pose(plan.poses[0], size, segs[0][2], standoff)
+        approach_pose = base_pose(plan.poses[0], size, segs[0][2], standoff)
         appr = self.nav.plan(self.world, self.robot_pose, approach_pose, time_limit=tl)
         if not appr.ok:
             region = self.robot_region(approach_pose, grow=0.5)
@@ -330,8 +352,8 @@ class _Planner:
         for (_, _end_a, mode_a), (start_b, _, mode_b) in zip(segs, segs[1:], strict=False):
             q = plan.poses[start_b]
             world_q = self.world.with_movable_pose(self.oid, q)
-            a = contact_base_pose(q, size, mode_a, standoff)
-            b = contact_base_pose(q, size, mode_b, standoff)
+            a = base_pose(q, size, mode_a, standoff)
+            b = base_pose(q, size, mode_b, standoff)
             sw = self.nav.plan(world_q, a, b, time_limit=tl)
             if not sw.ok:
                 self._failed_switch = (q.x, q.y, mode_b.face)
@@ -348,7 +370,7 @@ class _Planner:
         return Relocation(
             obstacle=self.oid, start=plan.poses[0], target=final, push_path=list(plan.poses), modes=list(plan.modes),
             switches=n_sw, L_o=L_o, L_r=L_r, J_man=j_man, approach_pose=approach_pose, robot_after=robot_after,
-            contact_poses=[contact_base_pose(plan.poses[s], size, m) for s, _, m in segs], segments=segs,
+            contact_poses=[base_pose(plan.poses[s], size, m) for s, _, m in segs], segments=segs,
             approach_path=list(appr.path), reposition_paths=repositions, downstream_path=list(down.path),
         )
 
@@ -406,7 +428,7 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
     feasible: list[Relocation] = []
     tried = 0
     first_ok_ring = None
-    for ring_index, ring in enumerate(candidate_targets(pl.box.pose, params)):
+    for ring_index, ring in enumerate(candidate_targets(pl.box.pose, params, pl.search.can_turn)):
         if first_ok_ring is not None and ring_index > first_ok_ring + params.extra_rings:
             break
         placeable = []
@@ -439,11 +461,13 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
     return RelocationResult(feasible[0] if feasible else None, rejected, tried, feasible)
 
 
-def admissible_modes(world: Scene, obstacle_id: str, pose: Pose2 | None = None) -> list[ContactMode]:
-    """Contact modes whose robot contact and pre-contact base poses are collision-free (box at ``pose``)."""
+def admissible_modes(world: Scene, obstacle_id: str, pose: Pose2 | None = None,
+                     pusher: str | Pusher | None = None) -> list[ContactMode]:
+    """Contact modes of ``pusher`` (default L/C/R) whose robot contact and pre-contact base poses are
+    collision-free (box at ``pose``)."""
     box = world.movable_by_id(obstacle_id)
-    pl = _Planner(world, obstacle_id, world.robot.start, world.robot.goal, None, (), RelocationParams(),
-                  NavContext())
+    pl = _Planner(world, obstacle_id, world.robot.start, world.robot.goal, None, (),
+                  RelocationParams().for_pusher(pusher), NavContext())
     return pl.search.admissible_modes(pose or box.pose)
 
 
