@@ -55,7 +55,7 @@ from namo_bt.control.interface import ControlInput, WholeBodyController
 from namo_bt.geometry import Pose2, footprint_polygon, rectangle_polygon, wrap_angle
 from namo_bt.planning.grid import OccupancyGrid, densify_poses
 from namo_bt.planning.navigation import NavResult, plan_path
-from namo_bt.pushers import body_contact_pose  # shared with the planner
+from namo_bt.pushers import Pusher, body_contact_pose  # shared with the planner
 from namo_bt.robot_model import ARM_STOW, ROBOT
 from namo_bt.scene import Scene
 from namo_bt.transport.messages import Command
@@ -582,7 +582,8 @@ def first_mode(task: PushTask, box: Pose2, target: Pose2, final: Pose2 | None = 
 
 
 def _restrict(task: PushTask, mode: ContactMode) -> ContactMode:
-    return mode if task.config.contact == "lcr" else ContactMode(mode.face, "C")
+    """The mode the task's pusher uses for ``mode`` (its face's centre anchor unless L/C/R)."""
+    return Pusher(task.config.contact).restrict(mode)
 
 
 def path_deviation(pose: Pose2, path: Sequence[Pose2]) -> float:
