@@ -38,6 +38,7 @@ from namo_bt.transport.messages import (
     encode_error,
 )
 from namo_bt.transport.session import open_session
+from namo_bt.transport.step_codec import decode_step_request, is_binary_step
 
 log = logging.getLogger("namo_bt.sim.server")
 
@@ -270,8 +271,10 @@ class BackendServer:
         if self.opts.realtime:
             query.reply_err(encode_error("step is not available: this backend runs in real time"))
             return
+        payload = self._payload(query)
+        binary = is_binary_step(payload)
         try:
-            req = StepRequest.decode(self._payload(query))
+            req = decode_step_request(payload) if binary else StepRequest.decode(payload)
         except ProtocolError as exc:
             self._reject("step", str(exc))
             query.reply_err(encode_error(str(exc)))
@@ -285,10 +288,17 @@ class BackendServer:
                 # the command of a step query holds for the whole query
                 self.last_command_time = self.world.time + req.n_steps * self.opts.physics.dt
             self._advance(req.n_steps)
-            state, objects = self._snapshot()
-            # Reply first: the stepping client waits on it; observers can take the put a moment later.
-            query.reply(self._step_key, self._step_reply(state, objects))
-            self._put(state, objects)
+            if binary:
+                self.seq += 1
+                # Reply first: the stepping client waits on it. The JSON puts are only formatted when
+                # someone (a viewer, a second client) subscribes.
+                query.reply(self._step_key, self.world.binary_step_reply(self.seq, self.stopped))
+                if self.pub_state.matching_status.matching or self.pub_objects.matching_status.matching:
+                    self._put(*self.world.encoded_snapshot(self.seq, self.stopped))
+            else:
+                state, objects = self._snapshot()
+                query.reply(self._step_key, self._step_reply(state, objects))
+                self._put(state, objects)
             if self.opts.gui:
                 self.world.sync_visuals()
 

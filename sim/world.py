@@ -30,6 +30,7 @@ from namo_bt.transport.messages import (
     encode_objects,
     encode_state,
 )
+from namo_bt.transport.step_codec import encode_step_reply
 
 log = logging.getLogger(__name__)
 
@@ -340,6 +341,13 @@ class SimWorld:
         state = encode_state(seq, self.time, base, vel, tracks, cmd, q, dq, target, tcp, estop, stopped,
                              contacts, self.steps)
         return state, encode_objects(seq, self.time, self._object_fields())
+
+    def binary_step_reply(self, seq: int, stopped: bool = False) -> bytes:
+        """The binary ``sim/step`` reply (``namo_bt.transport.step_codec``) for the current state."""
+        base, vel, tracks, cmd, q, dq, target, tcp, estop, contacts = self._state_fields()
+        numbers = (*base, *vel, *tracks, *cmd, *q, *dq, *target, *tcp)
+        return encode_step_reply(seq, self.time, self.steps, numbers, estop, stopped, self._object_fields(),
+                                 contacts)
 
     def camera_pose(self) -> np.ndarray:
         """4x4 camera-to-world transform (OpenCV convention: x right, y down, z forward)."""

@@ -13,11 +13,13 @@ import time
 import pytest
 from namo_bt.sim import demo_scenes
 
+from namo_bt.geometry import Pose2
 from namo_bt.robot_model import CAMERA, ROBOT
 from namo_bt.transport.client import BackendClient, BackendError
 from namo_bt.transport.conformance import Conformance
-from namo_bt.transport.messages import PROTOCOL_VERSION, Command
+from namo_bt.transport.messages import PROTOCOL_VERSION, Command, StepRequest
 from namo_bt.transport.spawn import spawn_backend
+from namo_bt.transport.step_codec import encode_step_request
 
 
 @pytest.fixture(scope="module")
@@ -127,6 +129,41 @@ def test_a_fresh_backend_process_reproduces_the_run(push_scene):
         pid = other.pid
     with pytest.raises(ProcessLookupError):                  # the context stopped and reaped it
         os.kill(pid, 0)
+
+
+def test_binary_and_json_step_queries_drive_the_same_world(push_scene):
+    """The codec is only the wire form: both give the same run, JSON rounded to 9 significant digits."""
+    assert not push_scene.binary_steps                       # JSON is the default
+    (s_json, o_json) = _scripted_run(push_scene)
+    push_scene.binary_steps = True
+    try:
+        (s_bin, o_bin) = _scripted_run(push_scene)
+    finally:
+        push_scene.binary_steps = False
+    for a, b in zip(s_bin, s_json, strict=True):
+        if isinstance(a, tuple) and a and isinstance(a[0], float):
+            assert a == pytest.approx(b, rel=1e-8, abs=1e-12)
+        elif isinstance(a, Pose2):
+            assert (a.x, a.y, a.yaw) == pytest.approx((b.x, b.y, b.yaw), rel=1e-8, abs=1e-12)
+        else:
+            assert a == b
+    for k, pose in o_bin.items():
+        assert (*pose.position, *pose.orientation) == pytest.approx(
+            (*o_json[k].position, *o_json[k].orientation), rel=1e-8, abs=1e-12)
+
+
+def test_malformed_binary_step_is_refused_and_the_world_stays(push_scene):
+    s0 = push_scene.step(Command(0.0, 0.0), 1)
+    good = encode_step_request(StepRequest(5, Command(0.2, 0.2, None, 10**9, push_scene.client_id)))
+    for bad in (good[:-3], good + b"\x00", good[:6] + bytes([PROTOCOL_VERSION + 1]) + good[7:]):
+        with pytest.raises(BackendError, match="refused"):
+            push_scene._query(push_scene._step_key, bad, 2.0, "step")
+    time.sleep(0.2)
+    s1 = push_scene.step(None, 1)
+    assert s1.steps == s0.steps + 1 and s1.tracks_cmd == (0.0, 0.0)
+    reasons = [r.reason for r in push_scene.rejections()[-3:]]
+    assert any("truncated" in r for r in reasons) and any("trailing" in r for r in reasons)
+    assert any("protocol version" in r for r in reasons)
 
 
 def test_high_friction_floor_patch_stalls_a_box_that_otherwise_slides(client):

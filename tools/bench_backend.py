@@ -91,12 +91,22 @@ def bench_lockstep(sim_seconds: float, rtt_samples: int, repeats: int) -> None:
         periods = round(sim_seconds / info.control_period)
         print(f"lock-step, {info.physics_dt * 1e3:.2f} ms physics steps x {n} per 20 ms control period, "
               f"robot + 4 boxes in contact:")
-        speeds = [_timed_run(proc, c, None, drive, n, periods, info.control_period, f"run {i + 1}")
-                  for i in range(repeats)]
-        print(f"  lock-step speed: median {statistics.median(speeds):.1f}x, best {max(speeds):.1f}x real time "
-              f"(target >= 20x)")
+        speeds: dict[bool, list[float]] = {True: [], False: []}
+        for i in range(repeats):          # interleaved, so both codecs see the same machine load
+            for binary in (True, False):
+                c.binary_steps = binary
+                speeds[binary].append(_timed_run(proc, c, None, drive, n, periods, info.control_period,
+                                                 f"run {i + 1}, {'binary' if binary else 'JSON'} step queries"))
+        for binary in (True, False):
+            s = speeds[binary]
+            print(f"  lock-step speed, {'binary' if binary else 'JSON'} step queries: median "
+                  f"{statistics.median(s):.1f}x, best {max(s):.1f}x real time"
+                  f"{' (target >= 20x)' if binary else ''}")
 
-        for label, cmd, steps in (("1 physics step", Command(0.0, 0.0), 1), ("1 control period", drive, n)):
+        for label, cmd, steps, binary in (("1 physics step", Command(0.0, 0.0), 1, True),
+                                          ("1 physics step, JSON", Command(0.0, 0.0), 1, False),
+                                          ("1 control period", drive, n, True)):
+            c.binary_steps = binary
             c.reset(0)
             rtt = []
             for _ in range(rtt_samples):
@@ -105,6 +115,7 @@ def bench_lockstep(sim_seconds: float, rtt_samples: int, repeats: int) -> None:
                 rtt.append((time.perf_counter() - t) * 1e3)
             print(f"  step round trip ({label}, {rtt_samples} queries): median {statistics.median(rtt):.3f} ms, "
                   f"p90 {_percentile(rtt, 0.9):.3f} ms, p99 {_percentile(rtt, 0.99):.3f} ms")
+        c.binary_steps = False          # the observer run below: the executive's default (JSON)
 
         with proc.client() as observer:   # every step is also published: a live viewer sees them all
             observer.require_backend(20)

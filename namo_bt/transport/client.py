@@ -48,6 +48,7 @@ from namo_bt.transport.messages import (
     decode_error,
 )
 from namo_bt.transport.session import DEFAULT_ENDPOINT, open_session
+from namo_bt.transport.step_codec import STEP_REPLY_MAGIC, decode_step_reply, encode_step_request
 
 log = logging.getLogger(__name__)
 
@@ -79,7 +80,12 @@ class BackendClient:
         self._callbacks: list[LivelinessCallback] = []
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="namo-backend-client")
         self._closed = False
+        #: Lock-step queries in the binary form of ``step_codec`` (full float64, cheaper per step) instead of
+        #: JSON. Off by default: the executive's figures are measured on the JSON numbers (9 significant
+        #: digits), and the planner's choice among near-equal plans can depend on the last digits.
+        self.binary_steps = False
         r = self.robot
+        self._step_key = zenoh.KeyExpr(keys.step_key(r))
         self._decls = [
             session.declare_subscriber(keys.rejected_key(r), self._on_rejected),
             session.liveliness().declare_subscriber(keys.alive_pattern(r), self._on_alive, history=True),
@@ -253,7 +259,7 @@ class BackendClient:
     # ----------------------------------------------------------------------------------------------
     # queries (bounded by timeouts)
     # ----------------------------------------------------------------------------------------------
-    def _query(self, key: str, payload: bytes | None, timeout: float, what: str) -> bytes:
+    def _query(self, key: str | zenoh.KeyExpr, payload: bytes | None, timeout: float, what: str) -> bytes:
         if self._closed:
             raise BackendError(f"{what}: client is closed")
         if not self.alive:
@@ -279,7 +285,19 @@ class BackendClient:
     def step_full(self, cmd: Command | None = None, n_steps: int = 1, timeout: float = 2.0) -> StepReply:
         """:meth:`step` that also returns the object poses after the step."""
         req = StepRequest(n_steps, self._stamp(cmd) if cmd is not None else None)
-        reply = StepReply.decode(self._query(keys.step_key(self.robot), req.encode(), timeout, "step"))
+        if self.binary_steps:
+            try:
+                raw = self._query(self._step_key, encode_step_request(req), timeout, "step")
+            except BackendError as exc:
+                if "not valid JSON" not in str(exc):
+                    raise
+                # a simulator that only speaks the JSON form: use it from now on
+                log.warning("backend does not take binary step queries (%s): using JSON", exc)
+                self.binary_steps = False
+                return self.step_full(cmd, n_steps, timeout)
+            reply = decode_step_reply(raw) if raw[:6] == STEP_REPLY_MAGIC else StepReply.decode(raw)
+        else:
+            reply = StepReply.decode(self._query(self._step_key, req.encode(), timeout, "step"))
         self._keep_state(reply.state)
         self._keep_objects(reply.objects)
         return reply

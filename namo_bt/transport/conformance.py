@@ -204,11 +204,21 @@ class Conformance:
     def check_lockstep_step(self) -> str:
         self._lockstep_only()
         assert self.info is not None
-        s1 = self.c.step(None, 1)
-        s2 = self.c.step(None, 10)
-        dt = s2.time - s1.time
+        binary = self.c.binary_steps
+        try:
+            self.c.binary_steps = False                  # the JSON form every simulator must take
+            s1 = self.c.step(None, 1)
+            s2 = self.c.step(None, 10)
+            self.c.binary_steps = True                   # the binary form (optional: the client falls back)
+            s3 = self.c.step(None, 10)
+            forms = "JSON and binary" if self.c.binary_steps else "JSON only (binary refused)"
+        finally:
+            self.c.binary_steps = binary
+        dt, dt3 = s2.time - s1.time, s3.time - s2.time
         assert math.isclose(dt, 10 * self.info.physics_dt, rel_tol=1e-6), f"10 steps advanced {dt} s"
-        return f"10 steps = {dt:.4f} s"
+        assert math.isclose(dt3, 10 * self.info.physics_dt, rel_tol=1e-6), f"10 binary steps advanced {dt3} s"
+        assert s3.seq > s2.seq > s1.seq, f"step reply seq did not increase ({s1.seq}, {s2.seq}, {s3.seq})"
+        return f"10 steps = {dt:.4f} s; {forms} step queries"
 
     def check_reset(self) -> str:
         self._lockstep_only()
