@@ -142,6 +142,11 @@ class BackendServer:
     def _advance(self, n: int) -> None:
         """Step the world ``n`` physics steps, stopping the tracks once the command timeout expires."""
         w = self.world
+        dt = self.opts.physics.dt
+        # fast path: the timeout cannot expire within these n steps (the checks below see these times)
+        if w.tracks_cmd == (0.0, 0.0) or (w.steps + n - 1) * dt - self.last_command_time <= self.opts.command_timeout:
+            w.step(n)
+            return
         for _ in range(n):
             if w.tracks_cmd != (0.0, 0.0) and w.time - self.last_command_time > self.opts.command_timeout:
                 log.warning("no command for %.2f s: stopping the tracks", w.time - self.last_command_time)

@@ -262,31 +262,39 @@ class SimWorld:
     # stepping
     # ----------------------------------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` physics steps with the current commands."""
+        """Advance ``n`` physics steps with the current commands.
+
+        This runs twice per control period, so it calls PyBullet directly instead of through the helpers
+        (bit-identical results; PyBullet's own yaw/quaternion conversions are kept for that reason).
+        """
         dt = self.physics.dt
         force = self.geom.traction_force * (ESTOP_BRAKE_FACTOR if self.estopped else 1.0)
         B = self.geom.track_width
+        c, rb, constraint, z = self.cid, self.robot.body, self.constraint, self.z_com
+        cos, sin, atan2 = math.cos, math.sin, math.atan2
         for _ in range(n):
             left, right = self.tracks_cmd
             if left != 0.0 or right != 0.0:
                 v = 0.5 * (left + right)
                 w = (right - left) / B
                 tx, ty, tyaw = self.target
-                tx += v * math.cos(tyaw + 0.5 * w * dt) * dt
-                ty += v * math.sin(tyaw + 0.5 * w * dt) * dt
+                tx += v * cos(tyaw + 0.5 * w * dt) * dt
+                ty += v * sin(tyaw + 0.5 * w * dt) * dt
                 tyaw += w * dt
-                mx, my, myaw = self.base_pose_tuple()
+                (mx, my, _), orn = p.getBasePositionAndOrientation(rb, physicsClientId=c)
+                myaw = p.getEulerFromQuaternion(orn)[2]
                 ex, ey = tx - mx, ty - my
                 dist = math.hypot(ex, ey)
                 if dist > MAX_LEAD:
                     tx, ty = mx + ex * MAX_LEAD / dist, my + ey * MAX_LEAD / dist
-                eyaw = math.atan2(math.sin(tyaw - myaw), math.cos(tyaw - myaw))
+                eyaw = atan2(sin(tyaw - myaw), cos(tyaw - myaw))
                 if abs(eyaw) > MAX_YAW_LEAD:
                     tyaw = myaw + math.copysign(MAX_YAW_LEAD, eyaw)
                 self.target = [tx, ty, tyaw]
-                self._apply_constraint(force)
-            p.stepSimulation(physicsClientId=self.cid)
-            self.steps += 1
+                p.changeConstraint(constraint, [tx, ty, z], p.getQuaternionFromEuler([0, 0, tyaw]),
+                                   maxForce=force, erp=CONSTRAINT_ERP, physicsClientId=c)
+            p.stepSimulation(physicsClientId=c)
+        self.steps += n
         self.time = self.steps * dt
 
     # ----------------------------------------------------------------------------------------------
