@@ -2,7 +2,9 @@
 
 Usage: python tools/bench_backend.py [--sim-seconds 10] [--rtt-samples 2000] [--repeats 3]
 Targets (issue 3): lock-step >= 20x real time at a 50 Hz control rate with the robot pushing 4 boxes;
-step-query round trip < 1 ms median.
+step-query round trip < 1 ms median. Also printed, to tell this code's costs from the machine's: physics
+alone in process (the ceiling), both wire forms of the step query (interleaved runs) and the loopback
+Zenoh round trip of an echo server (the transport floor).
 """
 
 from __future__ import annotations
@@ -10,13 +12,17 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
 import sys
 import time
 
 from namo_bt.sim import demo_scenes
 
 from namo_bt.transport.messages import Command
-from namo_bt.transport.spawn import spawn_backend
+from namo_bt.transport.session import open_session
+from namo_bt.transport.spawn import free_port, spawn_backend
+
+ECHO_KEY = "bench/echo"
 
 
 def _percentile(values: list[float], q: float) -> float:
@@ -91,31 +97,41 @@ def bench_lockstep(sim_seconds: float, rtt_samples: int, repeats: int) -> None:
         periods = round(sim_seconds / info.control_period)
         print(f"lock-step, {info.physics_dt * 1e3:.2f} ms physics steps x {n} per 20 ms control period, "
               f"robot + 4 boxes in contact:")
-        speeds: dict[bool, list[float]] = {True: [], False: []}
-        for i in range(repeats):          # interleaved, so both codecs see the same machine load
-            for binary in (True, False):
-                c.binary_steps = binary
-                speeds[binary].append(_timed_run(proc, c, None, drive, n, periods, info.control_period,
-                                                 f"run {i + 1}, {'binary' if binary else 'JSON'} step queries"))
-        for binary in (True, False):
-            s = speeds[binary]
-            print(f"  lock-step speed, {'binary' if binary else 'JSON'} step queries: median "
-                  f"{statistics.median(s):.1f}x, best {max(s):.1f}x real time"
-                  f"{' (target >= 20x)' if binary else ''}")
+        # (binary wire form, reply polling) variants, interleaved so that all see the same machine load
+        variants = ((True, True), (False, True), (True, False), (False, False))
+        spin = c.step_spin_s
 
-        for label, cmd, steps, binary in (("1 physics step", Command(0.0, 0.0), 1, True),
-                                          ("1 physics step, JSON", Command(0.0, 0.0), 1, False),
-                                          ("1 control period", drive, n, True)):
-            c.binary_steps = binary
+        def label(v: tuple[bool, bool]) -> str:
+            return f"{'binary' if v[0] else 'JSON'} step queries, {'polled' if v[1] else 'blocking'} reply"
+
+        def use(v: tuple[bool, bool]) -> None:
+            c.binary_steps, c.step_spin_s = v[0], (spin if v[1] else 0.0)
+
+        speeds: dict[tuple[bool, bool], list[float]] = {v: [] for v in variants}
+        for i in range(repeats):
+            for v in variants:
+                use(v)
+                speeds[v].append(_timed_run(proc, c, None, drive, n, periods, info.control_period,
+                                            f"run {i + 1}, {label(v)}"))
+        for v in variants:
+            print(f"  lock-step speed, {label(v)}: median {statistics.median(speeds[v]):.1f}x, "
+                  f"best {max(speeds[v]):.1f}x real time{' (target >= 20x)' if v == variants[0] else ''}")
+
+        for name, cmd, steps, v in (("1 physics step", Command(0.0, 0.0), 1, variants[0]),
+                                    ("1 physics step", Command(0.0, 0.0), 1, variants[1]),
+                                    ("1 physics step", Command(0.0, 0.0), 1, variants[3]),
+                                    ("1 control period", drive, n, variants[0])):
+            use(v)
             c.reset(0)
             rtt = []
             for _ in range(rtt_samples):
                 t = time.perf_counter()
                 c.step(cmd, steps)
                 rtt.append((time.perf_counter() - t) * 1e3)
-            print(f"  step round trip ({label}, {rtt_samples} queries): median {statistics.median(rtt):.3f} ms, "
-                  f"p90 {_percentile(rtt, 0.9):.3f} ms, p99 {_percentile(rtt, 0.99):.3f} ms")
-        c.binary_steps = False          # the observer run below: the executive's default (JSON)
+            print(f"  step round trip ({name}, {label(v)}, {rtt_samples} queries): median "
+                  f"{statistics.median(rtt):.3f} ms, p90 {_percentile(rtt, 0.9):.3f} ms, "
+                  f"p99 {_percentile(rtt, 0.99):.3f} ms")
+        use(variants[1])                # the observer run below: the executive's defaults
 
         with proc.client() as observer:   # every step is also published: a live viewer sees them all
             observer.require_backend(20)
@@ -137,16 +153,73 @@ def bench_realtime(seconds: float) -> None:
               f"{(s1.time - s0.time) / wall:.3f} s per wall second")
 
 
+def _echo_server(port: int, work_s: float) -> None:
+    """Child process of :func:`bench_transport_floor`: a queryable that busy-waits ``work_s``, replies 1 KB."""
+    session = open_session(listen=[f"tcp/127.0.0.1:{port}"])
+    payload = b"x" * 1024
+
+    def on_query(query) -> None:
+        t = time.perf_counter()
+        while time.perf_counter() - t < work_s:
+            pass
+        query.reply(query.key_expr, payload)
+
+    queryable = session.declare_queryable(ECHO_KEY, on_query)
+    print("ready", flush=True)
+    sys.stdin.read()                      # serve until the parent closes our stdin
+    queryable.undeclare()
+    session.close()
+
+
+def bench_transport_floor(samples: int, works_ms: tuple[float, ...] = (0.0, 1.0)) -> None:
+    """What the machine's loopback Zenoh costs per round trip, with no physics or codec of ours.
+
+    An echo queryable in another process, the same session settings as the backend; with a busy time in the
+    server, the sleeping client and idle threads must be woken again, which costs more than a hot echo.
+    """
+    for work in works_ms:
+        proc = subprocess.Popen([sys.executable, __file__, "--echo-server", str(port := free_port()), str(work / 1e3)],
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        session = None
+        try:
+            if proc.stdout.readline().strip() != "ready":
+                raise RuntimeError("echo server did not start")
+            session = open_session(connect=[f"tcp/127.0.0.1:{port}"])
+            deadline = time.monotonic() + 10
+            while not list(session.get(ECHO_KEY, payload=b"y" * 100, timeout=0.5)):
+                if time.monotonic() > deadline:
+                    raise RuntimeError("echo server did not answer")
+            rtt = []
+            for i in range(samples + 50):
+                t = time.perf_counter()
+                for reply in session.get(ECHO_KEY, payload=b"y" * 100, timeout=2.0):
+                    reply.ok.payload.to_bytes()
+                if i >= 50:
+                    rtt.append((time.perf_counter() - t) * 1e3 - work)
+            print(f"  transport floor (loopback Zenoh query, 100 B out, 1 KB back, server busy {work:g} ms): "
+                  f"median {statistics.median(rtt):.3f} ms on top of the busy time, p90 {_percentile(rtt, 0.9):.3f} ms")
+        finally:
+            if session is not None:
+                session.close()
+            proc.stdin.close()
+            proc.wait(10)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim-seconds", type=float, default=10.0)
     ap.add_argument("--rtt-samples", type=int, default=2000)
     ap.add_argument("--realtime-seconds", type=float, default=3.0)
     ap.add_argument("--repeats", type=int, default=3, help="timed lock-step runs (the machine may be shared)")
+    ap.add_argument("--echo-server", nargs=2, metavar=("PORT", "WORK_S"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.echo_server:
+        _echo_server(int(args.echo_server[0]), float(args.echo_server[1]))
+        return 0
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     bench_in_process(args.sim_seconds)
     bench_lockstep(args.sim_seconds, args.rtt_samples, args.repeats)
+    bench_transport_floor(min(args.rtt_samples, 1000))
     bench_realtime(args.realtime_seconds)
     return 0
 

@@ -84,6 +84,8 @@ class BackendClient:
         #: JSON. Off by default: the executive's figures are measured on the JSON numbers (9 significant
         #: digits), and the planner's choice among near-equal plans can depend on the last digits.
         self.binary_steps = False
+        #: Poll for a step reply this long (s) before blocking (see :meth:`_poll`); 0 blocks at once.
+        self.step_spin_s = 0.005
         r = self.robot
         self._step_key = zenoh.KeyExpr(keys.step_key(r))
         self._decls = [
@@ -259,13 +261,34 @@ class BackendClient:
     # ----------------------------------------------------------------------------------------------
     # queries (bounded by timeouts)
     # ----------------------------------------------------------------------------------------------
-    def _query(self, key: str | zenoh.KeyExpr, payload: bytes | None, timeout: float, what: str) -> bytes:
+    @staticmethod
+    def _poll(replies: Any, spin_s: float) -> Any:
+        """The first reply if it comes within ``spin_s``, polled with yields in between (else None).
+
+        Blocking in ``recv`` lets this CPU go idle while the backend steps; on a virtual machine waking an
+        idle CPU again costs a good part of a millisecond, more than the step itself. Yielding between
+        polls keeps the CPU awake but gives it (and the GIL) to any other thread that wants it.
+        """
+        end = time.perf_counter() + spin_s
+        while time.perf_counter() < end:
+            try:
+                reply = replies.try_recv()
+            except zenoh.ZError:          # closed without a reply: the caller's loop reports it
+                return None
+            if reply is not None:
+                return reply
+            os.sched_yield()
+        return None
+
+    def _query(self, key: str | zenoh.KeyExpr, payload: bytes | None, timeout: float, what: str,
+               spin_s: float = 0.0) -> bytes:
         if self._closed:
             raise BackendError(f"{what}: client is closed")
         if not self.alive:
             raise BackendError(f"{what}: no backend alive for robot '{self.robot}'")
         replies = self.session.get(key, payload=payload, timeout=timeout)
-        for reply in replies:
+        first = self._poll(replies, spin_s) if spin_s > 0 else None
+        for reply in itertools.chain((first,) if first is not None else (), replies):
             if reply.ok is not None:
                 return reply.ok.payload.to_bytes()
             raw = reply.err.payload.to_bytes()
@@ -287,7 +310,7 @@ class BackendClient:
         req = StepRequest(n_steps, self._stamp(cmd) if cmd is not None else None)
         if self.binary_steps:
             try:
-                raw = self._query(self._step_key, encode_step_request(req), timeout, "step")
+                raw = self._query(self._step_key, encode_step_request(req), timeout, "step", self.step_spin_s)
             except BackendError as exc:
                 if "not valid JSON" not in str(exc):
                     raise
@@ -297,7 +320,7 @@ class BackendClient:
                 return self.step_full(cmd, n_steps, timeout)
             reply = decode_step_reply(raw) if raw[:6] == STEP_REPLY_MAGIC else StepReply.decode(raw)
         else:
-            reply = StepReply.decode(self._query(self._step_key, req.encode(), timeout, "step"))
+            reply = StepReply.decode(self._query(self._step_key, req.encode(), timeout, "step", self.step_spin_s))
         self._keep_state(reply.state)
         self._keep_objects(reply.objects)
         return reply
