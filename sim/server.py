@@ -50,6 +50,7 @@ class ServerOptions:
     realtime: bool = False
     control_period: float = 0.02          # s (50 Hz)
     command_timeout: float = 0.5          # s of backend time without a command -> tracks stop
+    poll_s: float = 0.002                 # lock-step: keep the CPU awake this long after a step reply
     seed: int = 0
     gui: bool = False
     physics: PhysicsSettings = PhysicsSettings()
@@ -69,6 +70,8 @@ class BackendServer:
         self.last_command_time = 0.0
         self.stopped = False
         self._stop = threading.Event()
+        self._stepped = threading.Event()
+        self._warm_until = 0.0
         self.session: zenoh.Session | None = None
         self._decls: list = []
 
@@ -103,8 +106,21 @@ class BackendServer:
         if self.opts.realtime:
             self._realtime_loop()
         else:
-            while not self._stop.wait(0.1):
-                pass
+            self._lockstep_idle()
+
+    def _lockstep_idle(self) -> None:
+        """Wait while step queries drive the world; for ``poll_s`` after each step reply, yield instead.
+
+        A lock-step client sends its next step a fraction of a millisecond after our reply. If this CPU
+        went idle in between, waking it (on a virtual machine) would cost more than that; a thread that
+        only yields keeps it awake and gives way to Zenoh's threads and the query handler at once.
+        """
+        while not self._stop.is_set():
+            if time.perf_counter() < self._warm_until:
+                os.sched_yield()
+            else:
+                self._stepped.wait(0.1)
+                self._stepped.clear()
 
     def close(self) -> None:
         if self.session is not None:
@@ -276,6 +292,7 @@ class BackendServer:
         if self.opts.realtime:
             query.reply_err(encode_error("step is not available: this backend runs in real time"))
             return
+        self._warm_until = 0.0                  # busy stepping now: no need to keep the CPU awake
         payload = self._payload(query)
         binary = is_binary_step(payload)
         try:
@@ -306,6 +323,9 @@ class BackendServer:
                 self._put(state, objects)
             if self.opts.gui:
                 self.world.sync_visuals()
+        if self.opts.poll_s > 0:
+            self._warm_until = time.perf_counter() + self.opts.poll_s
+            self._stepped.set()
 
     def _on_reset(self, query: zenoh.Query) -> None:
         try:

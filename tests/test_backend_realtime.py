@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -103,6 +104,24 @@ def test_cli_reports_a_bad_scene_in_one_line(tmp_path):
     assert proc.returncode == 2
     err = proc.stderr.decode().strip()
     assert err.startswith("namo-bt sim: error:") and "bad.yaml" in err and "Traceback" not in err
+
+
+def test_cli_refuses_a_bad_poll_time():
+    proc = subprocess.run([sys.executable, "-m", "namo_bt.cli.main", "sim", "paper-scene-1", "--poll-ms", "-1"],
+                          capture_output=True, timeout=60)
+    assert proc.returncode == 2 and "--poll-ms" in proc.stderr.decode()
+
+
+def test_lockstep_backend_without_polling_still_steps():
+    """``--poll-ms 0``: the idle loop sleeps at once after each reply; stepping is unchanged."""
+    with spawn_backend(demo_scenes.open_floor(), timeout=60, extra_args=("--poll-ms", "0")) as proc, \
+            proc.client() as c:
+        info = c.require_backend(10)
+        c.step_spin_s = 0.0                     # and the client blocks at once too
+        s0 = c.reset(0)
+        s = c.step(Command(0.3, 0.3), 50)
+        assert s.steps == s0.steps + 50 and s.base.x > s0.base.x + 0.1
+        assert math.isclose(s.time - s0.time, 50 * info.physics_dt, rel_tol=1e-9)
 
 
 def test_hung_backend_is_reported_and_queries_stay_bounded():

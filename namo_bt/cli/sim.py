@@ -25,6 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--control-hz", type=float, default=50.0, help="control / state rate in real time (default 50)")
     parser.add_argument("--command-timeout", type=float, default=0.5,
                         help="seconds without a command after which the tracks stop (default 0.5)")
+    parser.add_argument("--poll-ms", type=float, default=2.0,
+                        help="lock-step: keep the CPU awake this long after each step reply, for the client's "
+                             "next step (default 2; 0 = sleep at once)")
     parser.add_argument("--quiet", action="store_true", help="log warnings only")
 
 
@@ -39,6 +42,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
     if args.control_hz <= 0 or args.command_timeout <= 0:
         raise UserError("--control-hz and --command-timeout must be positive")
+    if not 0 <= args.poll_ms <= 1000:
+        raise UserError("--poll-ms must be between 0 and 1000")
     if args.gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise UserError("--gui needs a display (DISPLAY is not set); run without --gui")
     scene = load_scene(args.scene)
@@ -49,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
 
     opts = ServerOptions(robot=args.robot, listen=args.listen, realtime=args.realtime,
                          control_period=1.0 / args.control_hz, command_timeout=args.command_timeout,
-                         seed=args.seed, gui=args.gui)
+                         seed=args.seed, gui=args.gui, poll_s=args.poll_ms / 1e3)
     server = BackendServer(scene, opts)
     try:
         server.start()
