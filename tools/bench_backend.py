@@ -31,7 +31,7 @@ def _percentile(values: list[float], q: float) -> float:
 
 
 def bench_in_process(sim_seconds: float) -> float:
-    """Physics alone (no Zenoh), same scene and commands: the ceiling for the lock-step figure."""
+    """Physics and the binary state out, in process (no Zenoh), same scene and commands: the ceiling."""
     from namo_bt.sim.world import SimWorld
 
     from namo_bt.scene import scene_from_dict
@@ -44,11 +44,12 @@ def bench_in_process(sim_seconds: float) -> float:
         t0 = time.perf_counter()
         for i in range(periods):
             world.step(n)
-            world.encoded_snapshot(i)      # what the backend does after every step
+            world.binary_step_reply(i)     # what the backend does after every step (fastest wire form)
         wall = time.perf_counter() - t0
     finally:
         world.close()
-    print(f"in process (no Zenoh): {sim_seconds:.1f} s simulated in {wall:.2f} s = {sim_seconds / wall:.1f}x real time")
+    print(f"in process (physics + state encoding, no Zenoh): {sim_seconds:.1f} s simulated in {wall:.2f} s = "
+          f"{sim_seconds / wall:.1f}x real time")
     return sim_seconds / wall
 
 
