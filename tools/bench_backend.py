@@ -30,27 +30,35 @@ def _percentile(values: list[float], q: float) -> float:
     return s[min(len(s) - 1, int(q * len(s)))]
 
 
-def bench_in_process(sim_seconds: float) -> float:
-    """Physics and the binary state out, in process (no Zenoh), same scene and commands: the ceiling."""
+def bench_in_process(sim_seconds: float, pause_s: float = 3e-4) -> None:
+    """Physics and the binary state out, in process (no Zenoh), same scene and commands: the ceilings.
+
+    Back to back, and with a short sleep between control periods, as a lock-step loop has while the step
+    travels and the client works: on a VM the next step then runs on colder caches / a rescheduled CPU.
+    The time of the pauses is not counted.
+    """
     from namo_bt.sim.world import SimWorld
 
     from namo_bt.scene import scene_from_dict
 
-    world = SimWorld(scene_from_dict(demo_scenes.four_box_cluster()))
-    try:
-        n = round(0.02 / world.physics.dt)
-        world.set_tracks(0.3, 0.3)
-        periods = round(sim_seconds / 0.02)
-        t0 = time.perf_counter()
-        for i in range(periods):
-            world.step(n)
-            world.binary_step_reply(i)     # what the backend does after every step (fastest wire form)
-        wall = time.perf_counter() - t0
-    finally:
-        world.close()
-    print(f"in process (physics + state encoding, no Zenoh): {sim_seconds:.1f} s simulated in {wall:.2f} s = "
-          f"{sim_seconds / wall:.1f}x real time")
-    return sim_seconds / wall
+    for pause in (0.0, pause_s):
+        world = SimWorld(scene_from_dict(demo_scenes.four_box_cluster()))
+        try:
+            n = round(0.02 / world.physics.dt)
+            world.set_tracks(0.3, 0.3)
+            wall = 0.0
+            for i in range(round(sim_seconds / 0.02)):
+                if pause:
+                    time.sleep(pause)
+                t = time.perf_counter()
+                world.step(n)
+                world.binary_step_reply(i)     # what the backend does after every step (fastest wire form)
+                wall += time.perf_counter() - t
+        finally:
+            world.close()
+        how = f", {pause * 1e3:g} ms sleep between periods (not counted)" if pause else ", back to back"
+        print(f"in process (physics + state encoding, no Zenoh{how}): {sim_seconds:.1f} s simulated in "
+              f"{wall:.2f} s = {sim_seconds / wall:.1f}x real time")
 
 
 def _cpu_seconds(pid: int) -> float:
