@@ -170,10 +170,14 @@ class BackendServer:
                 self.stopped = True
             w.step(1)
 
+    def _next_seq(self) -> int:
+        """The sequence number of the next state or image this backend produces (lock held)."""
+        self.seq += 1
+        return self.seq
+
     def _snapshot(self) -> tuple[bytes, bytes]:
         """Encode the current state and object poses under the next sequence number (lock held)."""
-        self.seq += 1
-        return self.world.encoded_snapshot(self.seq, self.stopped)
+        return self.world.encoded_snapshot(self._next_seq(), self.stopped)
 
     def _put(self, state: bytes, objects: bytes) -> None:
         """Publish an encoded snapshot to the subscribers (observers, real-time clients)."""
@@ -311,12 +315,12 @@ class BackendServer:
                 self.last_command_time = self.world.time + req.n_steps * self.opts.physics.dt
             self._advance(req.n_steps)
             if binary:
-                self.seq += 1
+                seq = self._next_seq()
                 # Reply first: the stepping client waits on it. The JSON puts are only formatted when
                 # someone (a viewer, a second client) subscribes.
-                query.reply(self._step_key, self.world.binary_step_reply(self.seq, self.stopped))
+                query.reply(self._step_key, self.world.binary_step_reply(seq, self.stopped))
                 if self.pub_state.matching_status.matching or self.pub_objects.matching_status.matching:
-                    self._put(*self.world.encoded_snapshot(self.seq, self.stopped))
+                    self._put(*self.world.encoded_snapshot(seq, self.stopped))
             else:
                 state, objects = self._snapshot()
                 query.reply(self._step_key, self._step_reply(state, objects))
@@ -370,6 +374,5 @@ class BackendServer:
 
     def _on_camera(self, query: zenoh.Query) -> None:
         with self.lock:
-            self.seq += 1
-            image = self.world.render(self.seq)
+            image = self.world.render(self._next_seq())
         query.reply(query.key_expr, image.encode())
