@@ -49,10 +49,22 @@ ESTOP_BRAKE_FACTOR = 4.0    # e-stop brakes with this multiple of the traction f
 
 @dataclass(frozen=True)
 class PhysicsSettings:
-    """Fixed integration settings (changing them changes results: compare runs only at equal settings)."""
+    """Fixed integration settings (changing them changes results: compare runs only at equal settings).
+
+    ``tools/bench_physics.py`` compares settings with a converged reference (dt 2.5 ms, 100 iterations).
+    Known limit of these defaults: at dt 10 ms with PyBullet's default contact ERP a pushed box sinks about
+    5 mm into the floor, so a pushed cluster can jam for seconds at the 0.5 mm rim of a friction tile where
+    the reference slides on. ``contact_erp=0.4`` removes that (under 1 mm), and with boxes in maximal
+    coordinates, 10 iterations and 3 non-contact passes it costs about 65 % of these defaults; it is not the
+    default yet because the mission, Fig. 8 and Table II figures were measured on these settings and two
+    pushing-skill tests change outcome under it (see the benchmark's docstring).
+    """
 
     dt: float = 1.0 / 100.0      # 2 physics steps per 50 Hz control period
     solver_iterations: int = 20
+    non_contact_iterations: int = 1      # inner solver passes over joints and motors per iteration
+    contact_erp: float | None = None     # None: PyBullet's own default
+    maximal_coordinate_boxes: bool = False  # True: boxes as rigid bodies instead of one-body multibodies
 
 
 def _tags_module():
@@ -91,7 +103,10 @@ class SimWorld:
         if tags is not None and hasattr(tags, "forget_tag_plates"):
             tags.forget_tag_plates(c)     # PyBullet reuses body ids after a reset
         p.setPhysicsEngineParameter(fixedTimeStep=self.physics.dt, numSolverIterations=self.physics.solver_iterations,
-                                    numSubSteps=0, deterministicOverlappingPairs=1, physicsClientId=c)
+                                    numSubSteps=0, deterministicOverlappingPairs=1,
+                                    numNonContactInnerIterations=self.physics.non_contact_iterations, physicsClientId=c)
+        if self.physics.contact_erp is not None:
+            p.setPhysicsEngineParameter(contactERP=self.physics.contact_erp, physicsClientId=c)
         p.setGravity(0, 0, -9.81, physicsClientId=c)
         if self.gui:
             p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=c)
@@ -118,7 +133,8 @@ class SimWorld:
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
             vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(0.8, 0.6, 0.35, 1), physicsClientId=c)
             body = p.createMultiBody(b.mass, col, vis, [b.pose.x, b.pose.y, b.size[2] / 2],
-                                     p.getQuaternionFromEuler([0, 0, b.pose.yaw]), physicsClientId=c)
+                                     p.getQuaternionFromEuler([0, 0, b.pose.yaw]),
+                                     useMaximalCoordinates=self.physics.maximal_coordinate_boxes, physicsClientId=c)
             p.changeDynamics(body, -1, lateralFriction=b.friction, physicsClientId=c)
             self.box_ids[b.id] = body
             if b.tags and attach is not None:
