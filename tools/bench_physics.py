@@ -1,6 +1,6 @@
 """Physics settings against a converged reference: cost per control period, box sinkage, trajectory error.
 
-Usage: python tools/bench_physics.py [--only NAME,NAME]
+Usage: python tools/bench_physics.py [--only NAME] [--only NAME ...]
 
 Every candidate runs the same open-loop track commands in three scenes, in process (no transport):
 ``straight`` (the robot pushes four touching boxes 16 s straight across a friction tile, the backend
@@ -70,6 +70,7 @@ def run(scenario: str, physics: PhysicsSettings) -> tuple[dict[str, tuple[float,
     try:
         n = round(PERIOD / physics.dt)
         sink: list[float] = []
+        resting_z = {b.id: b.size[2] / 2 for b in world.scene.movable}   # box centre height resting on the floor
         wall, k = 0.0, 0
         for tracks, periods in plan:
             world.set_tracks(*tracks)
@@ -79,7 +80,7 @@ def run(scenario: str, physics: PhysicsSettings) -> tuple[dict[str, tuple[float,
                 wall += time.perf_counter() - t
                 k += 1
                 if scenario == "straight" and SINK_WINDOW[0] < k < SINK_WINDOW[1]:
-                    sink += [scene_box_half_height(world, oid) - z for oid, z in box_heights(world)]
+                    sink += [resting_z[oid] - z for oid, z in box_heights(world)]
         final = {oid: (pose.position[0], pose.position[1]) for oid, pose in world.objects(0).poses.items()}
         x, y, _ = world.base_pose_tuple()
         final["robot"] = (x, y)
@@ -93,19 +94,16 @@ def box_heights(world: SimWorld) -> list[tuple[str, float]]:
             for oid, body in world.box_ids.items()]
 
 
-def scene_box_half_height(world: SimWorld, oid: str) -> float:
-    return next(b.size[2] / 2 for b in world.scene.movable if b.id == oid)
-
-
 def mean_error_cm(result: dict[str, tuple[float, float]], reference: dict[str, tuple[float, float]]) -> float:
     return statistics.mean(math.dist(result[k], reference[k]) for k in reference if k != "robot") * 100
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", default="", help="comma list of candidate names (the reference always runs)")
+    ap.add_argument("--only", action="append", default=[], metavar="NAME",
+                    help="run only this candidate (repeatable; the reference always runs)")
     args = ap.parse_args()
-    wanted = {s.strip() for s in args.only.split(",") if s.strip()}
+    wanted = set(args.only)
     names = [n for n in CANDIDATES if not wanted or n in wanted or CANDIDATES[n] == REFERENCE]
     ref = {s: run(s, REFERENCE) for s in SCENARIOS}
     print(f"{'setting':46s} ms/period  sink mm  robot x 16 s  box error vs reference cm: straight / curve / push")
