@@ -286,6 +286,7 @@ class BackendServer:
             command_timeout=self.opts.command_timeout, max_track_speed=ROBOT.max_track_speed,
             track_width=ROBOT.track_width, arm_joints=ARM_JOINTS, arm_lower=w.robot.arm_lower,
             arm_upper=w.robot.arm_upper, scene=w.scene.name, objects=tuple(w.box_ids), seed=w.seed,
+            state_seq=self.seq,
         )
 
     def _on_info(self, query: zenoh.Query) -> None:

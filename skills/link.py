@@ -79,15 +79,22 @@ class BackendLink:
         return obs
 
     def sense(self) -> Observation:
-        """The newest observation without commanding anything (a lock-step backend is stepped once)."""
-        state = self.client.latest_state()
-        if state is None:
-            if not self.lockstep:
+        """The newest observation without commanding anything (a lock-step backend is stepped once when
+        no complete snapshot of state and poses is at hand)."""
+        if self.lockstep:
+            # the newest state and poses of one instant; if only one of the pair has arrived (or none),
+            # step once: a step reply carries both
+            snap = self.client.latest_snapshot()
+            if snap is None:
+                reply = self.client.step_full(None, 1)
+                snap = reply.state, reply.objects.poses
+            state, poses = snap
+        else:   # right after a load or (re)connect the first state is at most a few periods away
+            state = self.client.wait_for_state(max(1.0, 10 * self.info.control_period))
+            if state is None:
                 raise BackendError("no robot state received from the backend yet")
-            reply = self.client.step_full(None, 1)
-            obs = Observation(reply.state, {k: v.pose2 for k, v in reply.objects.poses.items()})
-        else:
-            obs = Observation(state, {k: v.pose2 for k, v in self.client.object_poses().items()})
+            poses = self.client.object_poses()     # a bridge may publish none (perception then)
+        obs = Observation(state, {k: v.pose2 for k, v in poses.items()})
         self.last = obs
         return obs
 

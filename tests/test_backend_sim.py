@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import signal
@@ -15,9 +16,10 @@ from namo_bt.sim import demo_scenes
 
 from namo_bt.geometry import Pose2
 from namo_bt.robot_model import CAMERA, ROBOT
+from namo_bt.transport import keys
 from namo_bt.transport.client import BackendClient, BackendError
 from namo_bt.transport.conformance import Conformance
-from namo_bt.transport.messages import PROTOCOL_VERSION, Command, StepRequest
+from namo_bt.transport.messages import PROTOCOL_VERSION, Command, ObjectPose, ObjectPoses, StepRequest
 from namo_bt.transport.spawn import spawn_backend
 from namo_bt.transport.step_codec import encode_step_request
 
@@ -219,6 +221,63 @@ def test_scene_that_fails_to_load_keeps_the_previous_scene(client):
     assert client.info().scene == name
     assert set(client.step(None, 1).contacts) <= {"light", "heavy"}
     assert set(client.object_poses()) == {"light", "heavy"}
+
+
+def test_load_scene_returns_with_the_new_scenes_first_snapshot(client):
+    """A watching client has the new scene's state and poses (one snapshot, the reply's ``state_seq``)
+    in hand when ``load_scene`` returns: no stale boxes of the previous scene, no half-arrived pair."""
+    client.step(Command(0.0, 0.0), 1)
+    assert set(client.object_poses()) == {"light", "heavy"}
+    try:
+        info = client.load_scene(demo_scenes.four_box_cluster())
+        state, poses = client.latest_snapshot()
+        assert state.seq == info.state_seq and set(poses) == set(info.objects) == {"b1", "b2", "b3", "b4"}
+    finally:
+        client.load_scene(demo_scenes.push_test())
+
+
+def test_load_scene_drops_the_previous_scene_even_messages_still_in_flight(backend, client):
+    """A client that does not watch the published states forgets the old scene on ``load_scene``, and a
+    message of the old scene that reaches it later (``seq`` below the reply's ``state_seq``) is ignored."""
+    with backend.client() as stepper:
+        assert stepper.wait_for_backend(5)
+        stepper.watch_state(False)
+        old = stepper.step(Command(0.0, 0.0), 1)
+        assert set(stepper.object_poses()) == {"light", "heavy"}
+        try:
+            info = stepper.load_scene(demo_scenes.four_box_cluster())
+            assert info.state_seq > old.seq
+            assert stepper.latest_state() is None and stepper.object_poses() == {}
+            stepper.watch_state(True)
+            time.sleep(0.3)                                   # let the subscription reach the router
+            late = ObjectPoses(info.state_seq - 1, old.time,
+                               {"light": ObjectPose((1.0, 0.0, 0.2), (0.0, 0.0, 0.0, 1.0))})
+            stepper.session.put(keys.objects_key(client.robot), late.encode())   # as if from the backend
+            time.sleep(0.3)
+            assert stepper.object_poses() == {}
+            stepper.step(None, 1)
+            assert set(stepper.object_poses()) == {"b1", "b2", "b3", "b4"}
+        finally:
+            client.load_scene(demo_scenes.push_test())
+
+
+def test_link_senses_state_and_poses_of_one_instant(backend, client):
+    """``BackendLink.sense`` on a lock-step backend never pairs a state with missing or older poses (the two
+    are published one after the other): with only the state of a snapshot at hand it steps once instead."""
+    from namo_bt.skills.link import BackendLink
+
+    real = client.step(Command(0.0, 0.0), 1)
+    with backend.client() as fresh:
+        assert fresh.wait_for_backend(5)
+        assert fresh.latest_state() is None and fresh.object_poses() == {}
+        half = dataclasses.replace(real, seq=client.info().state_seq + 1)  # next state, its poses not yet here
+        fresh.session.put(keys.state_key(client.robot), half.encode())      # as if from the backend
+        deadline = time.monotonic() + 2
+        while (fresh.latest_state() is None or fresh.latest_state().seq != half.seq) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert fresh.latest_state().seq == half.seq and fresh.latest_snapshot() is None
+        obs = BackendLink(fresh).sense()
+        assert set(obs.boxes) == {"light", "heavy"} and obs.state.seq > real.seq
 
 
 def test_two_clients_share_one_world(backend, push_scene):

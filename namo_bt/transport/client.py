@@ -74,6 +74,8 @@ class BackendClient:
         self._objects: ObjectPoses | None = None
         self._raw_state: bytes | None = None
         self._raw_objects: bytes | None = None
+        #: States and object poses with a lower ``seq`` are from before the last load or reset: ignored.
+        self._seq_floor = 0
         self._rejections: collections.deque[Rejection] = collections.deque(maxlen=100)
         self._alive_ids: set[str] = set()
         self._alive_event = threading.Event()
@@ -125,8 +127,9 @@ class BackendClient:
         up = sample.kind == zenoh.SampleKind.PUT
         with self._lock:
             if up:
-                if backend_id not in self._alive_ids:
-                    self._state = None           # a new backend restarts its sequence numbers
+                if backend_id not in self._alive_ids:   # a new backend restarts its sequence numbers
+                    self._state = self._objects = None
+                    self._seq_floor = 0
                 self._alive_ids.add(backend_id)
                 self._alive_event.set()
             else:
@@ -169,13 +172,35 @@ class BackendClient:
     # ----------------------------------------------------------------------------------------------
     def _keep_state(self, state: RobotState) -> None:
         with self._lock:
-            if self._state is None or state.seq >= self._state.seq:
+            if state.seq < self._seq_floor:
+                log.debug("ignored state seq %d from before the last load/reset (%d)", state.seq, self._seq_floor)
+            elif self._state is None or state.seq >= self._state.seq:
                 self._state = state
 
     def _keep_objects(self, objects: ObjectPoses) -> None:
         with self._lock:
-            if self._objects is None or objects.seq >= self._objects.seq:
+            if objects.seq < self._seq_floor:
+                log.debug("ignored objects seq %d from before the last load/reset (%d)", objects.seq,
+                          self._seq_floor)
+            elif self._objects is None or objects.seq >= self._objects.seq:
                 self._objects = objects
+
+    def _start_over(self, seq_floor: int, state: RobotState | None = None,
+                    objects: ObjectPoses | None = None) -> None:
+        """Forget what was received of the previous world (after a load or reset): nothing older than
+        ``seq_floor`` is kept from now on, even if it is still in flight. (What is as new or newer stays:
+        the backend's put of the new world may arrive before the query's reply.)"""
+        self._decode_pending()
+        with self._lock:
+            self._seq_floor = max(self._seq_floor, seq_floor)
+            if self._state is not None and self._state.seq < self._seq_floor:
+                self._state = None
+            if self._objects is not None and self._objects.seq < self._seq_floor:
+                self._objects = None
+        if state is not None:
+            self._keep_state(state)
+        if objects is not None:
+            self._keep_objects(objects)
 
     def watch_state(self, on: bool) -> None:
         """Subscribe to (default) or drop the published state and object poses.
@@ -226,6 +251,25 @@ class BackendClient:
         """The newest robot state received (subscription or step reply), or None yet."""
         self._decode_pending()
         return self._state
+
+    def wait_for_state(self, timeout: float = 1.0) -> RobotState | None:
+        """The newest published state, waiting up to ``timeout`` s for one (None if none came)."""
+        deadline = time.monotonic() + timeout
+        state = self.latest_state()
+        while state is None and time.monotonic() < deadline:
+            time.sleep(0.005)
+            state = self.latest_state()
+        return state
+
+    def latest_snapshot(self) -> tuple[RobotState, dict[str, ObjectPose]] | None:
+        """The newest state with the object poses of the same instant (same ``seq``), or None while the
+        two messages of the newest snapshot have not both arrived (they are published one after the other)."""
+        self._decode_pending()
+        with self._lock:
+            state, objs = self._state, self._objects
+        if state is None or objs is None or objs.seq != state.seq:
+            return None
+        return state, dict(objs.poses)
 
     def object_poses(self) -> dict[str, ObjectPose]:
         """The newest poses of the movable boxes by id (empty until the first message)."""
@@ -333,19 +377,34 @@ class BackendClient:
         """Rebuild the loaded scene from its initial state (clears the e-stop)."""
         payload = ResetRequest(seed).encode()
         reply = StepReply.decode(self._query(keys.reset_key(self.robot), payload, timeout, "reset"))
-        with self._lock:
-            self._raw_state = self._raw_objects = None
-            self._state, self._objects = reply.state, reply.objects
+        self._start_over(reply.state.seq, reply.state, reply.objects)
         return reply.state
 
     def load_scene(self, scene: Any, seed: int = 0, timeout: float = 15.0) -> BackendInfo:
         """Load a scene: a ``Scene``, a scene dict, YAML text, or a path / built-in name.
 
         Raises :class:`BackendError` with the backend's reason if it refuses; its previous scene stays.
+        On success the states and poses received of the previous scene are dropped (also any still in
+        flight, by the reply's ``state_seq``): :meth:`latest_state` and :meth:`object_poses` only ever
+        show the new scene from here on (None / empty until its first state arrives).
         """
         req = _load_request(scene, seed)
         info = BackendInfo.decode(self._query(keys.load_key(self.robot), req.encode(), timeout, "load scene"))
+        self._start_over(info.state_seq)
+        if self._state_subs and info.state_seq:
+            self._wait_for_snapshot(info.state_seq, min(timeout, 1.0))
         return info
+
+    def _wait_for_snapshot(self, seq: int, timeout: float) -> bool:
+        """Wait until the published state and object poses of snapshot ``seq`` (or newer) are both here."""
+        deadline = time.monotonic() + timeout
+        while True:
+            snap = self.latest_snapshot()
+            if snap is not None and snap[0].seq >= seq:
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.002)
 
     def request_image(self, timeout: float = 3.0) -> CameraImage:
         """Render / capture one camera image with its intrinsics and camera pose T_wc."""

@@ -461,6 +461,10 @@ class BackendInfo:
     scene: str = ""
     objects: tuple[str, ...] = ()
     seed: int = 0
+    #: Sequence number of the newest state the backend had produced when it answered. On a ``sim/load``
+    #: reply it is the first state of the new scene: any state or object message with a lower ``seq``
+    #: still in flight belongs to the previous scene. 0: not reported (older backends, bridges).
+    state_seq: int = 0
 
     @property
     def limits(self) -> Limits:
@@ -488,7 +492,7 @@ class BackendInfo:
                 arm_lower=_vector(d["arm_lower"], 6, "info.arm_lower"),
                 arm_upper=_vector(d["arm_upper"], 6, "info.arm_upper"),
                 scene=str(d.get("scene", "")), objects=tuple(str(o) for o in d.get("objects", ())),
-                seed=int(d.get("seed", 0)),
+                seed=int(d.get("seed", 0)), state_seq=_int(d.get("state_seq", 0), "info.state_seq", 0),
             )
         except KeyError as exc:
             raise ProtocolError(f"info: missing field {exc}") from None
