@@ -37,6 +37,7 @@ from namo_bt.errors import UserError
 from namo_bt.pushers import PUSHERS
 from namo_bt.report import MissionReport, ObstacleReport, goal_reached, hypothesis_json, relocation_targets
 from namo_bt.scene import Scene, load_scene
+from namo_bt.sim.physics import PHYSICS_PRESETS
 from namo_bt.world_source import PERCEPTION_MODES, Trajectory, make_world_source
 
 log = logging.getLogger(__name__)
@@ -54,6 +55,7 @@ class MissionConfig:
     report_path: Path | None = None           # default <out_dir>/report.json
     connect: str | None = None                # ENDPOINT of a running backend; None: spawn one
     realtime: bool = False                    # spawned backend in real time instead of lock-step
+    physics: str = "default"                  # physics preset of the spawned backend (namo_bt.sim.physics)
     controller: str = "analytic"
     pusher: str = "lcr"                       # lcr (L/C/R arm contact) | center (arm, centre only) | body (no arm)
     plan_pusher: str | None = None            # plan relocations for this pusher instead (None: ``pusher``)
@@ -295,6 +297,11 @@ class Mission:
             raise UserError(f"--plan-pusher {c.plan_pusher!r}: expected one of {', '.join(PUSHERS)}")
         if c.planner not in PLANNERS:
             raise UserError(f"--planner {c.planner!r}: expected one of {', '.join(PLANNERS)}")
+        if c.physics not in PHYSICS_PRESETS:
+            raise UserError(f"--physics {c.physics!r}: expected one of {', '.join(PHYSICS_PRESETS)}")
+        if c.connect and c.physics != "default":
+            raise UserError(f"--physics {c.physics} applies to a started simulator; the backend at {c.connect} "
+                            f"runs its own settings (start it with `namo-bt sim SCENE --physics {c.physics}`)")
         if c.timeout_s is not None and c.timeout_s <= 0:
             raise UserError(f"--timeout {c.timeout_s:g}: must be positive")
         if c.controller == "learned":
@@ -329,7 +336,8 @@ class Mission:
                 info = self.client.load_scene(scene, seed=c.seed)
         else:
             self._say(f"starting the PyBullet backend ({'real time' if c.realtime else 'lock-step'})")
-            self.backend = spawn_backend(scene, realtime=c.realtime, seed=c.seed, robot=c.robot)
+            extra = ("--physics", c.physics) if c.physics != "default" else ()
+            self.backend = spawn_backend(scene, realtime=c.realtime, seed=c.seed, robot=c.robot, extra_args=extra)
             self.client = self.backend.client()
             info = self.client.require_backend(timeout=10.0)
         missing = [b.id for b in scene.movable if b.id not in info.objects]
@@ -597,6 +605,7 @@ class Mission:
                       "perception": c.perception, "planner": c.planner,
                       "seed": c.seed, "backend": c.connect or ("spawned, real time" if c.realtime else
                                                                 "spawned, lock-step"),
+                      "physics": self.link.info.physics if self.link is not None else c.physics,
                       "dependency_expansion": c.dependency_expansion,
                       "backend_pid": self.backend.pid if self.backend is not None else None},
         )

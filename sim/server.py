@@ -18,6 +18,7 @@ import uuid
 from dataclasses import dataclass
 
 import zenoh
+from namo_bt.sim.physics import preset_name
 from namo_bt.sim.world import PhysicsSettings, SimWorld
 
 from namo_bt.robot_model import ARM_JOINTS, ROBOT
@@ -286,7 +287,7 @@ class BackendServer:
             command_timeout=self.opts.command_timeout, max_track_speed=ROBOT.max_track_speed,
             track_width=ROBOT.track_width, arm_joints=ARM_JOINTS, arm_lower=w.robot.arm_lower,
             arm_upper=w.robot.arm_upper, scene=w.scene.name, objects=tuple(w.box_ids), seed=w.seed,
-            state_seq=self.seq,
+            state_seq=self.seq, physics=preset_name(self.opts.physics),
         )
 
     def _on_info(self, query: zenoh.Query) -> None:

@@ -13,11 +13,11 @@ from __future__ import annotations
 import inspect
 import logging
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
 import shapely
+from namo_bt.sim.physics import DEFAULT_PHYSICS, PhysicsSettings
 from namo_bt.sim.robot import RobotIndices, com_height, load_robot
 
 from namo_bt.robot_model import ARM_STOW, CAMERA, ROBOT, CameraMount, RobotGeometry
@@ -47,26 +47,6 @@ CONSTRAINT_ERP = 0.8
 ESTOP_BRAKE_FACTOR = 4.0    # e-stop brakes with this multiple of the traction force
 
 
-@dataclass(frozen=True)
-class PhysicsSettings:
-    """Fixed integration settings (changing them changes results: compare runs only at equal settings).
-
-    ``tools/bench_physics.py`` compares settings with a converged reference (dt 2.5 ms, 100 iterations).
-    Known limit of these defaults: at dt 10 ms with PyBullet's default contact ERP a pushed box sinks about
-    5 mm into the floor, so a pushed cluster can jam for seconds at the 0.5 mm rim of a friction tile where
-    the reference slides on. ``contact_erp=0.4`` removes that (under 1 mm), and with boxes in maximal
-    coordinates, 10 iterations and 3 non-contact passes it costs about 65 % of these defaults; it is not the
-    default yet because the mission, Fig. 8 and Table II figures were measured on these settings and two
-    pushing-skill tests change outcome under it (see the benchmark's docstring).
-    """
-
-    dt: float = 1.0 / 100.0      # 2 physics steps per 50 Hz control period
-    solver_iterations: int = 20
-    non_contact_iterations: int = 1      # inner solver passes over joints and motors per iteration
-    contact_erp: float | None = None     # None: PyBullet's own default
-    maximal_coordinate_boxes: bool = False  # True: boxes as rigid bodies instead of one-body multibodies
-
-
 def _tags_module():
     """``namo_bt.sim.tags`` (AprilTag plates and camera rendering) if it is available, else None."""
     try:
@@ -79,7 +59,7 @@ def _tags_module():
 class SimWorld:
     """A scene + robot in one PyBullet client, advanced in fixed steps."""
 
-    def __init__(self, scene: Scene, seed: int = 0, physics: PhysicsSettings = PhysicsSettings(),
+    def __init__(self, scene: Scene, seed: int = 0, physics: PhysicsSettings = DEFAULT_PHYSICS,
                  gui: bool = False, visuals: bool = False, geom: RobotGeometry = ROBOT,
                  camera: CameraMount = CAMERA):
         self.physics = physics

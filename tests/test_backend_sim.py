@@ -280,6 +280,21 @@ def test_link_senses_state_and_poses_of_one_instant(backend, client):
         assert set(obs.boxes) == {"light", "heavy"} and obs.state.seq > real.seq
 
 
+def test_physics_preset_reaches_the_backend_process(client):
+    """``namo-bt sim --physics faithful``: the backend says so in its info, and a pushed box stays on the floor
+    (the default contact ERP lets it sink about 5 mm at 10 ms steps)."""
+    def sink_after_push(c: BackendClient) -> float:
+        c.reset(0)
+        _drive(c, Command(0.4, 0.4), 4.0)                      # the base pushes the light box ~0.8 m
+        return 0.25 - c.object_poses()["light"].position[2]   # 0.5 m tall: centre at 0.25 m resting
+
+    assert client.info().physics == "default"
+    with spawn_backend(demo_scenes.push_test(), timeout=60, extra_args=("--physics", "faithful")) as proc, \
+            proc.client() as faithful:
+        assert faithful.require_backend(10).physics == "faithful"
+        assert sink_after_push(faithful) < 0.0015 < sink_after_push(client)
+
+
 def test_two_clients_share_one_world(backend, push_scene):
     with backend.client() as other:
         assert other.wait_for_backend(5)

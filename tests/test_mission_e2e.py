@@ -35,6 +35,16 @@ def test_tiny_mission_pushes_the_box_and_reaches_the_goal(tiny_run):
     assert report.collisions_with_fixed == 0
     assert report.robot_stopped is True
     assert not mission.backend.running()                             # backend child shut down
+    assert report.settings["physics"] == "default"                   # as the backend reported it
+
+
+def test_tiny_mission_on_the_faithful_physics_preset(tmp_path):
+    report = Mission(MissionConfig(scene=TINY, out_dir=tmp_path, quiet=True, pictures=False, animation=False,
+                                   physics="faithful")).run()
+    assert report.success, report.reason
+    assert report.settings["physics"] == "faithful"                  # the spawned backend really runs it
+    door = {o.id: o for o in report.obstacles}["door"]
+    assert door.target is not None and door.error_m < 0.1
 
 
 def test_tiny_mission_writes_report_pictures_and_replayable_log(tiny_run):
@@ -67,6 +77,9 @@ def test_cli_bad_input_exit_code_2(tmp_path):
     proc = namo_bt("run", str(TINY), "--perception", "apriltag", "--out", str(tmp_path / "o"), "--quiet")
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 2 and "tags" in err and "Traceback" not in err
+    proc = namo_bt("run", str(TINY), "--physics", "faithful", "--connect", "tcp/127.0.0.1:9", "--quiet")
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and "namo-bt sim SCENE --physics faithful" in err and "Traceback" not in err
 
 
 def test_backend_gone_after_cli_run(tmp_path):

@@ -9,6 +9,7 @@ from dataclasses import replace
 import pybullet as p
 import pytest
 from namo_bt.sim import demo_scenes
+from namo_bt.sim.physics import PHYSICS_PRESETS, physics_preset, preset_name
 from namo_bt.sim.world import PhysicsSettings, SimWorld
 
 from namo_bt.scene import scene_from_dict
@@ -64,3 +65,19 @@ def test_non_contact_passes_let_the_arm_reach_its_targets_with_fewer_iterations(
 
     assert arm_error(replace(CANDIDATE, non_contact_iterations=1)) > 0.01
     assert arm_error(CANDIDATE) < 0.002
+
+
+def test_faithful_preset_keeps_pushed_boxes_on_the_floor_and_over_the_tile_rim():
+    x, sink, _ = _push_cluster(PHYSICS_PRESETS["faithful"])
+    assert sink < 0.0015
+    assert x == pytest.approx(2.0 + 0.3 * 16, abs=0.05)
+    x_default, sink_default, _ = _push_cluster(PHYSICS_PRESETS["default"])
+    assert sink_default > 3 * sink and x_default < x - 0.5     # the defaults sink and jam at the rim
+
+
+def test_physics_presets_by_name():
+    assert physics_preset("default") == PhysicsSettings()
+    assert preset_name(physics_preset("faithful")) == "faithful"
+    assert preset_name(replace(PhysicsSettings(), dt=0.005)) == "custom"
+    with pytest.raises(ValueError, match="default, faithful"):
+        physics_preset("fast")

@@ -1,6 +1,7 @@
 """Benchmark the simulator backend over loopback Zenoh: lock-step speed, step round trip, state rate.
 
-Usage: python tools/bench_backend.py [--sim-seconds 10] [--rtt-samples 2000] [--repeats 3]
+Usage: python tools/bench_backend.py [--sim-seconds 10] [--rtt-samples 2000] [--repeats 3] [--physics PRESET]
+       python tools/bench_backend.py --compare-physics [--repeats 5]   (presets interleaved, binary + polled)
 Targets (issue 3): lock-step >= 20x real time at a 50 Hz control rate with the robot pushing 4 boxes;
 step-query round trip < 1 ms median. Also printed, to tell this code's costs from the machine's: physics
 alone in process (the ceiling), both wire forms of the step query (interleaved runs) and the loopback
@@ -30,19 +31,20 @@ def _percentile(values: list[float], q: float) -> float:
     return s[min(len(s) - 1, int(q * len(s)))]
 
 
-def bench_in_process(sim_seconds: float, pause_s: float = 3e-4) -> None:
+def bench_in_process(sim_seconds: float, pause_s: float = 3e-4, physics: str = "default") -> None:
     """Physics and the binary state out, in process (no Zenoh), same scene and commands: the ceilings.
 
     Back to back, and with a short sleep between control periods, as a lock-step loop has while the step
     travels and the client works: on a VM the next step then runs on colder caches / a rescheduled CPU.
     The time of the pauses is not counted.
     """
+    from namo_bt.sim.physics import physics_preset
     from namo_bt.sim.world import SimWorld
 
     from namo_bt.scene import scene_from_dict
 
     for pause in (0.0, pause_s):
-        world = SimWorld(scene_from_dict(demo_scenes.four_box_cluster()))
+        world = SimWorld(scene_from_dict(demo_scenes.four_box_cluster()), physics=physics_preset(physics))
         try:
             n = round(0.02 / world.physics.dt)
             world.set_tracks(0.3, 0.3)
@@ -57,7 +59,7 @@ def bench_in_process(sim_seconds: float, pause_s: float = 3e-4) -> None:
         finally:
             world.close()
         how = f", {pause * 1e3:g} ms sleep between periods (not counted)" if pause else ", back to back"
-        print(f"in process (physics + state encoding, no Zenoh{how}): {sim_seconds:.1f} s simulated in "
+        print(f"in process ({physics} physics + state encoding, no Zenoh{how}): {sim_seconds:.1f} s simulated in "
               f"{wall:.2f} s = {sim_seconds / wall:.1f}x real time")
 
 
@@ -96,16 +98,17 @@ def _timed_run(proc, c, observer, drive: Command, n: int, periods: int, period: 
     return speed
 
 
-def bench_lockstep(sim_seconds: float, rtt_samples: int, repeats: int) -> None:
+def bench_lockstep(sim_seconds: float, rtt_samples: int, repeats: int, physics: str = "default") -> None:
     """The executive's case (one stepping client that reads the replies), then the same with an observer."""
-    with spawn_backend(demo_scenes.four_box_cluster(), timeout=60) as proc, proc.client() as c:
+    with spawn_backend(demo_scenes.four_box_cluster(), timeout=60, extra_args=("--physics", physics)) as proc, \
+            proc.client() as c:
         info = c.require_backend(20)
         c.watch_state(False)        # the stepping client reads the replies (as the executive's link does)
         n = info.steps_per_control
         drive = Command(0.3, 0.3)
         periods = round(sim_seconds / info.control_period)
-        print(f"lock-step, {info.physics_dt * 1e3:.2f} ms physics steps x {n} per 20 ms control period, "
-              f"robot + 4 boxes in contact:")
+        print(f"lock-step, {info.physics} physics, {info.physics_dt * 1e3:.2f} ms physics steps x {n} per 20 ms "
+              f"control period, robot + 4 boxes in contact:")
         # (binary wire form, reply polling) variants, interleaved so that all see the same machine load
         variants = ((True, True), (False, True), (True, False), (False, False))
         spin = c.step_spin_s
@@ -214,20 +217,60 @@ def bench_transport_floor(samples: int, works_ms: tuple[float, ...] = (0.0, 1.0)
             proc.wait(10)
 
 
+def compare_physics(sim_seconds: float, repeats: int) -> None:
+    """Lock-step speed of every physics preset over Zenoh (binary, polled), runs interleaved across one
+    backend per preset so that all see the same machine load; in-process ceilings alongside."""
+    from contextlib import ExitStack
+
+    from namo_bt.sim.physics import PHYSICS_PRESETS
+
+    with ExitStack() as stack:
+        backends = {}
+        for name in PHYSICS_PRESETS:
+            proc = stack.enter_context(spawn_backend(demo_scenes.four_box_cluster(), timeout=60,
+                                                     extra_args=("--physics", name)))
+            c = stack.enter_context(proc.client())
+            info = c.require_backend(20)
+            c.watch_state(False)
+            c.binary_steps = True
+            backends[name] = (proc, c, info)
+        speeds: dict[str, list[float]] = {name: [] for name in backends}
+        for i in range(repeats):
+            for name, (proc, c, info) in backends.items():
+                periods = round(sim_seconds / info.control_period)
+                speeds[name].append(_timed_run(proc, c, None, Command(0.3, 0.3), info.steps_per_control, periods,
+                                               info.control_period, f"run {i + 1}, {name} physics"))
+    for name in PHYSICS_PRESETS:
+        bench_in_process(sim_seconds, physics=name)
+    for name, v in speeds.items():
+        print(f"  lock-step speed, {name} physics, binary + polled: median {statistics.median(v):.1f}x, "
+              f"best {max(v):.1f}x real time (target >= 20x)")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim-seconds", type=float, default=10.0)
     ap.add_argument("--rtt-samples", type=int, default=2000)
     ap.add_argument("--realtime-seconds", type=float, default=3.0)
     ap.add_argument("--repeats", type=int, default=3, help="timed lock-step runs (the machine may be shared)")
+    ap.add_argument("--physics", default="default", help="physics preset of the backend (namo-bt sim --physics)")
+    ap.add_argument("--compare-physics", action="store_true",
+                    help="only the lock-step speed of every physics preset, runs interleaved")
     ap.add_argument("--echo-server", nargs=2, metavar=("PORT", "WORK_S"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.echo_server:
         _echo_server(int(args.echo_server[0]), float(args.echo_server[1]))
         return 0
+    from namo_bt.sim.physics import PHYSICS_PRESETS
+
+    if args.physics not in PHYSICS_PRESETS:
+        ap.error(f"--physics {args.physics!r}: expected one of {', '.join(PHYSICS_PRESETS)}")
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
-    bench_in_process(args.sim_seconds)
-    bench_lockstep(args.sim_seconds, args.rtt_samples, args.repeats)
+    if args.compare_physics:
+        compare_physics(args.sim_seconds, args.repeats)
+        return 0
+    bench_in_process(args.sim_seconds, physics=args.physics)
+    bench_lockstep(args.sim_seconds, args.rtt_samples, args.repeats, args.physics)
     bench_transport_floor(min(args.rtt_samples, 1000))
     bench_realtime(args.realtime_seconds)
     return 0

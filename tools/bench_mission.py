@@ -20,6 +20,8 @@ import sys
 import time
 from pathlib import Path
 
+from namo_bt.sim.physics import PHYSICS_PRESETS
+
 from namo_bt.mission import Mission, MissionConfig
 from namo_bt.report import MissionReport
 from namo_bt.scene import builtin_scene_names
@@ -34,12 +36,14 @@ FIG8_RUNS = (("lcr", "lcr", None, "discrete contact (L/C/R), planner's choice"),
 
 
 def run_one(scene: str, out: Path, *, controller: str, pusher: str = "lcr", plan_pusher: str | None = None,
-            hypothesis: str | None = None, timeout_s: float, pictures: bool) -> MissionReport:
+            hypothesis: str | None = None, timeout_s: float, pictures: bool,
+            physics: str = "default") -> MissionReport:
     planned = f", planned for {plan_pusher}" if plan_pusher and plan_pusher != pusher else ""
     print(f"[bench] {scene} (pusher {pusher}{planned}{', ' + hypothesis if hypothesis else ''}) ...",
           file=sys.stderr, flush=True)
     config = MissionConfig(scene=scene, out_dir=out, controller=controller, pusher=pusher, plan_pusher=plan_pusher,
-                           hypothesis=hypothesis, quiet=True, pictures=pictures, animation=False, timeout_s=timeout_s)
+                           hypothesis=hypothesis, quiet=True, pictures=pictures, animation=False, timeout_s=timeout_s,
+                           physics=physics)
     report = Mission(config).run()
     if report.exit_code in (130, 143):              # Ctrl-C / SIGTERM: stop the whole benchmark
         raise SystemExit(report.exit_code)
@@ -91,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="runs/bench-mission", help="output directory (one sub-directory per run)")
     ap.add_argument("--no-pictures", action="store_true")
     ap.add_argument("--markdown", metavar="FILE.md", help="also write the tables to FILE.md")
+    ap.add_argument("--physics", default="default", choices=tuple(PHYSICS_PRESETS),
+                    help="physics preset of the spawned simulator (default default)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     scenes = args.scenes.split(",") if args.scenes else builtin_scene_names()
@@ -98,15 +104,16 @@ def main(argv: list[str] | None = None) -> int:
     parts = []
     if not args.skip_scenes:
         reports = [run_one(s, out / s, controller=args.controller, timeout_s=args.timeout,
-                           pictures=not args.no_pictures) for s in scenes]
-        parts.append(f"### Built-in scenes (controller {args.controller}, lock-step PyBullet)\n\n" + scene_table(reports))
+                           pictures=not args.no_pictures, physics=args.physics) for s in scenes]
+        parts.append(f"### Built-in scenes (controller {args.controller}, lock-step PyBullet, {args.physics} physics)"
+                     f"\n\n" + scene_table(reports))
     if not args.skip_fig8:
         rows = []
         for pusher, plan_pusher, hyp, label in FIG8_RUNS:
             name = f"fig8-{pusher}-plan-{plan_pusher}-{hyp or 'auto'}"
             rows.append((label, run_one(FIG8_SCENE, out / name, controller=args.controller, pusher=pusher,
                                         plan_pusher=plan_pusher, hypothesis=hyp, timeout_s=args.timeout,
-                                        pictures=not args.no_pictures)))
+                                        pictures=not args.no_pictures, physics=args.physics)))
         parts.append(f"### Fig. 8: {FIG8_SCENE}, discrete contact vs robot-body pushing\n\n" + fig8_table(rows))
     text = "\n\n".join(parts) + f"\n\n(total wall time {time.monotonic() - t0:.0f} s)\n"
     print(text)

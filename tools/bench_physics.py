@@ -12,9 +12,11 @@ rim; a setting that jams there ends short), and the mean box position error agai
 scene. The pushing benchmark (``tools/bench_pushing.py``) checks the settings in closed loop.
 
 Measured 2026-12-13 (2-core VM): the defaults sink pushed boxes ~5 mm and jam the cluster at the tile's rim
-for seconds (robot 5.86 m instead of the reference's 6.80 m after 16 s); the candidate (ERP 0.4, rigid
-boxes, 10 iterations, 3 non-contact passes) sinks under 1 mm, matches the reference's 6.79 m and costs
-about 65 % of the defaults. It is not the default: under it, two pushing-skill tests change outcome
+for seconds (robot 5.86 m instead of the reference's 6.80 m after 16 s). ERP 0.4 with rigid-body boxes (the
+``faithful`` preset of ``namo_bt.sim.physics``) sinks 0.8 mm, matches the reference's 6.79 m within 1 cm
+(box errors 2.6 / 2.1 / 1.4 cm) and costs 88 % of the defaults (ERP 0.4 alone: 112 %; rigid boxes alone:
+90 %, but they jam like the defaults). The cheaper candidate (ERP 0.4, rigid boxes, 10 iterations, 3
+non-contact passes) sinks under 1 mm, matches the reference's 6.79 m and costs about 65 % of the defaults. It is not the default: under it, two pushing-skill tests change outcome
 (the corner push turns the box 90 deg without a contact switch; the blocked-switch fallback does not finish
 in 60 s), the Fig. 8 L/C/R mission passes at ERP 0.4 but not at 0.8 (more than 8 contact switches), and
 Table II's centre-only row at 0 deg fell from 100 % to 60 % in a partial 25-trial run: adopting it means
@@ -46,6 +48,8 @@ CANDIDATES: dict[str, PhysicsSettings] = {
     "reference at ERP 0.8": replace(REFERENCE, contact_erp=0.8),
     "default (10 ms, 20 it)": DEFAULT,
     "default at ERP 0.4": replace(DEFAULT, contact_erp=0.4),
+    "default, rigid boxes": replace(DEFAULT, maximal_coordinate_boxes=True),
+    "default at ERP 0.4, rigid boxes": replace(DEFAULT, contact_erp=0.4, maximal_coordinate_boxes=True),
     "candidate: ERP 0.4, rigid boxes, 10 it, 3 nc": CANDIDATE,
     "candidate at ERP 0.8": replace(CANDIDATE, contact_erp=0.8),
     "candidate, 1 non-contact pass": replace(CANDIDATE, non_contact_iterations=1),

@@ -40,6 +40,7 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from namo_bt.sim.physics import PHYSICS_PRESETS
 from namo_bt.skills.link import BackendLink
 from namo_bt.skills.push_executor import (
     CONTACT_KINDS,
@@ -228,12 +229,14 @@ def run_trial(client, scene_dict: dict, method: str, controller: ControllerSpec,
 class BackendRunner:
     """One lock-step backend for all trials; respawned (and the trial rerun once) if it dies."""
 
-    def __init__(self) -> None:
+    def __init__(self, physics: str = "default") -> None:
         self.backend = None
         self.client = None
+        self.physics = physics
 
     def _start(self) -> None:
-        self.backend = spawn_backend(trial_scene(SETTINGS[2], random.Random(0)), timeout=120)
+        self.backend = spawn_backend(trial_scene(SETTINGS[2], random.Random(0)), timeout=120,
+                                     extra_args=("--physics", self.physics))
         self.client = self.backend.client()
         self.client.require_backend(20)
 
@@ -300,7 +303,7 @@ def _table_lines(column_labels: list[str], result_at) -> list[str]:
 
 
 def markdown_table(results: dict[tuple[str, str], Result], methods: list[str], trials: int, controller: str,
-                   mass: float = 10.0) -> str:
+                   mass: float = 10.0, physics: str = "default") -> str:
     lines = _table_lines([METHOD_LABELS[m] for m in methods],
                          lambda setting, k: results.get((setting, methods[k])))
     notes = (f"\n{trials} trials per setting, {TIMEOUT:g} s timeout (sim time, from the robot's start 1.5 m behind "
@@ -308,7 +311,7 @@ def markdown_table(results: dict[tuple[str, str], Result], methods: list[str], t
              f"within {YAW_TOL_DEG:g} deg of the target 2.0 m ahead (heading 0). T_comp: mean ± std over the "
              f"successful trials. TCP err: cross-track TCP tracking error of the whole-body controller (reference "
              f"vs measured TCP across the pushing direction, every 50 Hz step of the contact and push phases): "
-             f"per-trial median / 95th percentile, averaged over all trials. Controller: {controller}; box {mass:g} kg. "
+             f"per-trial median / 95th percentile, averaged over all trials. Controller: {controller}; box {mass:g} kg; {physics} physics. "
              f"Uniform-friction rows use the box-floor coefficient μ; "
              f"heading rows μ = 0.5; 'Nonuniform': 0.5 m floor tiles with μ uniform in [0.25, 0.85].\n")
     return "\n".join(lines) + "\n" + notes
@@ -411,6 +414,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--methods", default="lcr,center,body", help="comma list of lcr, center, body")
     ap.add_argument("--settings", default="", help="comma list of setting labels to run (default: all)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--physics", default="default", choices=tuple(PHYSICS_PRESETS),
+                    help="physics preset of the simulator (namo-bt sim --physics; default default)")
     ap.add_argument("--resume", action="store_true", help="keep finished settings from OUT/results.json")
     ap.add_argument("--box-mass", type=float, default=10.0, help="box mass in kg (default 10, see the docstring)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
@@ -462,7 +467,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     results: dict[tuple[str, str], Result] = load_results(out / "results.json") if args.resume else {}
     t_start = time.time()
-    runner = BackendRunner()
+    runner = BackendRunner(args.physics)
     try:
         for setting in settings:
             si = SETTINGS.index(setting)
@@ -482,7 +487,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"{statistics.mean(res.switches):.1f}  TCP err {res.tcp_text()} cm", flush=True)
     finally:
         runner.close()
-    table = markdown_table(results, methods, args.trials, controller.label, args.box_mass)
+    table = markdown_table(results, methods, args.trials, controller.label, args.box_mass, args.physics)
     (out / "table.md").write_text(table, encoding="utf-8")
     plot(results, methods, out / "plot.png")
     print()

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from namo_bt.cli.tree import add_substitution_arguments, substitution_from_args
 from namo_bt.mission import CONTROLLERS, PLANNERS, PUSHERS, MissionConfig, run_mission
+from namo_bt.sim.physics import PHYSICS_PRESETS
 from namo_bt.world_source import PERCEPTION_MODES
 
 
@@ -41,6 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="box poses from the backend (ground-truth) or from AprilTags in camera images")
     parser.add_argument("--planner", choices=PLANNERS, default="hybrid-astar", help="navigation planner (default hybrid-astar)")
     parser.add_argument("--seed", type=int, default=0, help="planner and simulator seed (default 0)")
+    parser.add_argument("--physics", choices=tuple(PHYSICS_PRESETS), default="default",
+                        help="physics preset of the started simulator (see `namo-bt sim --help`; default default)")
     parser.add_argument("--no-dependency-expansion", action="store_true",
                         help="never try auxiliary relocations (the LLM fallback branch fails at once)")
     parser.add_argument("--timeout", type=float, metavar="S", help="stop the mission after S wall-clock seconds")
@@ -55,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     config = MissionConfig(
         scene=args.scene, out_dir=Path(args.out) if args.out else None,
-        report_path=Path(args.report) if args.report else None, connect=args.connect, realtime=args.realtime,
+        report_path=Path(args.report) if args.report else None, connect=args.connect, realtime=args.realtime, physics=args.physics,
         controller=args.controller, pusher=args.pusher, plan_pusher=args.plan_pusher, hypothesis=args.hypothesis, perception=args.perception, planner=args.planner, seed=args.seed,
         substitution=substitution_from_args(args), dependency_expansion=not args.no_dependency_expansion,
         timeout_s=args.timeout, robot=args.robot, quiet=args.quiet, verbose=args.verbose,

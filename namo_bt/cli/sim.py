@@ -10,6 +10,7 @@ import sys
 import time
 
 from namo_bt.errors import UserError
+from namo_bt.sim.physics import PHYSICS_PRESETS, physics_preset
 from namo_bt.transport.session import DEFAULT_ENDPOINT, check_endpoint
 
 
@@ -28,6 +29,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--poll-ms", type=float, default=2.0,
                         help="lock-step: keep the CPU awake this long after each step reply, for the client's "
                              "next step (default 2; 0 = sleep at once)")
+    parser.add_argument("--physics", choices=tuple(PHYSICS_PRESETS), default="default",
+                        help="physics preset: default (dt 10 ms, 20 iterations, PyBullet's contact ERP; the "
+                             "settings every published figure was measured on) or faithful (contact ERP 0.4, "
+                             "rigid-body boxes: closer to a converged reference and cheaper; "
+                             "tools/bench_physics.py)")
     parser.add_argument("--quiet", action="store_true", help="log warnings only")
 
 
@@ -54,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
 
     opts = ServerOptions(robot=args.robot, listen=args.listen, realtime=args.realtime,
                          control_period=1.0 / args.control_hz, command_timeout=args.command_timeout,
-                         seed=args.seed, gui=args.gui, poll_s=args.poll_ms / 1e3)
+                         seed=args.seed, gui=args.gui, poll_s=args.poll_ms / 1e3,
+                         physics=physics_preset(args.physics))
     server = BackendServer(scene, opts)
     try:
         server.start()
@@ -69,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     _watch_parent(server)
     print(f"namo-bt sim: serving '{scene.name}' for robot '{args.robot}' on {args.listen} "
-          f"({'real time' if args.realtime else 'lock-step'}); Ctrl-C to stop", file=sys.stderr, flush=True)
+          f"({'real time' if args.realtime else 'lock-step'}, {args.physics} physics); Ctrl-C to stop", file=sys.stderr, flush=True)
     try:
         server.serve()
     finally:

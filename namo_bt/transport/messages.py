@@ -465,6 +465,8 @@ class BackendInfo:
     #: reply it is the first state of the new scene: any state or object message with a lower ``seq``
     #: still in flight belongs to the previous scene. 0: not reported (older backends, bridges).
     state_seq: int = 0
+    #: The simulator's physics preset (``default``, ``faithful`` or ``custom``); "" for a real robot.
+    physics: str = ""
 
     @property
     def limits(self) -> Limits:
@@ -493,6 +495,7 @@ class BackendInfo:
                 arm_upper=_vector(d["arm_upper"], 6, "info.arm_upper"),
                 scene=str(d.get("scene", "")), objects=tuple(str(o) for o in d.get("objects", ())),
                 seed=int(d.get("seed", 0)), state_seq=_int(d.get("state_seq", 0), "info.state_seq", 0),
+                physics=_text(d.get("physics", ""), "info.physics"),
             )
         except KeyError as exc:
             raise ProtocolError(f"info: missing field {exc}") from None
