@@ -254,12 +254,7 @@ class BackendClient:
 
     def wait_for_state(self, timeout: float = 1.0) -> RobotState | None:
         """The newest published state, waiting up to ``timeout`` s for one (None if none came)."""
-        deadline = time.monotonic() + timeout
-        state = self.latest_state()
-        while state is None and time.monotonic() < deadline:
-            time.sleep(0.005)
-            state = self.latest_state()
-        return state
+        return _wait_until(self.latest_state, timeout)
 
     def latest_snapshot(self) -> tuple[RobotState, dict[str, ObjectPose]] | None:
         """The newest state with the object poses of the same instant (same ``seq``), or None while the
@@ -391,20 +386,13 @@ class BackendClient:
         req = _load_request(scene, seed)
         info = BackendInfo.decode(self._query(keys.load_key(self.robot), req.encode(), timeout, "load scene"))
         self._start_over(info.state_seq)
-        if self._state_subs and info.state_seq:
-            self._wait_for_snapshot(info.state_seq, min(timeout, 1.0))
-        return info
+        if self._state_subs and info.state_seq:   # the new scene's first state and poses, both published
+            def first_snapshot():
+                snap = self.latest_snapshot()
+                return snap if snap is not None and snap[0].seq >= info.state_seq else None
 
-    def _wait_for_snapshot(self, seq: int, timeout: float) -> bool:
-        """Wait until the published state and object poses of snapshot ``seq`` (or newer) are both here."""
-        deadline = time.monotonic() + timeout
-        while True:
-            snap = self.latest_snapshot()
-            if snap is not None and snap[0].seq >= seq:
-                return True
-            if time.monotonic() >= deadline:
-                return False
-            time.sleep(0.002)
+            _wait_until(first_snapshot, min(timeout, 1.0))
+        return info
 
     def request_image(self, timeout: float = 3.0) -> CameraImage:
         """Render / capture one camera image with its intrinsics and camera pose T_wc."""
@@ -433,6 +421,16 @@ class BackendClient:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _wait_until(probe: Callable[[], Any], timeout: float, interval: float = 0.002) -> Any:
+    """Call ``probe`` until it returns something other than None or ``timeout`` s pass; its last result."""
+    deadline = time.monotonic() + timeout
+    result = probe()
+    while result is None and time.monotonic() < deadline:
+        time.sleep(interval)
+        result = probe()
+    return result
 
 
 def _load_request(scene: Any, seed: int) -> LoadRequest:
