@@ -4,8 +4,9 @@ training model).
 The robot starts behind the back face of one box with the arm at the nominal pushing posture; the TCP
 reference is the back-face centre anchor of the *planned* box motion (straight along +x at ``speed`` after a
 short wait, stopping after ``distance``), with previews at the policy's preview times and the local
-occupancy grid of the observed box. The controller runs at 50 Hz (3 physics steps of the backend's fixed
-1/150 s), commands go straight to :class:`namo_bt.sim.world.SimWorld` (no transport in between).
+occupancy grid of the observed box. The controller runs at 50 Hz (as many physics steps per control period
+as the world's fixed dt gives: 2 of 10 ms with the defaults), commands go straight to
+:class:`namo_bt.sim.world.SimWorld` (no transport in between).
 """
 
 from __future__ import annotations
@@ -25,7 +26,14 @@ from namo_bt.scene import scene_from_dict
 
 BOX_SIZE = 0.6
 CONTROL_DT = 0.02
-STEPS_PER_CONTROL = 3
+
+
+def physics_steps_per_control(dt: float) -> int:
+    """Physics steps of ``dt`` in one 50 Hz control period; ValueError if ``dt`` does not divide it."""
+    n = round(CONTROL_DT / dt)
+    if n < 1 or abs(n * dt - CONTROL_DT) > 1e-9:
+        raise ValueError(f"physics dt {dt:g} s does not divide the {CONTROL_DT:g} s control period")
+    return n
 
 
 @dataclass
@@ -51,6 +59,7 @@ def straight_push(controller: WholeBodyController, mass: float = 10.0, friction:
         "movable": [{"id": "box", "center": [box_x, y0], "size": [BOX_SIZE, BOX_SIZE, 0.5], "yaw": 0,
                      "mass": mass, "friction": friction}]})
     world = SimWorld(scene, seed=0)
+    steps_per_control = physics_steps_per_control(world.physics.dt)
     try:
         q0 = nominal_push_posture()
         for joint, value in zip(world.robot.arm, q0, strict=True):
@@ -82,7 +91,7 @@ def straight_push(controller: WholeBodyController, mass: float = 10.0, friction:
             out = controller.compute(inp)
             world.set_tracks(out.v_left, out.v_right)
             world.set_arm_target(out.arm_q_target)
-            world.step(STEPS_PER_CONTROL)
+            world.step(steps_per_control)
             errors.append(float(np.linalg.norm(np.array(state.tcp[:3]) - ref)))
         pose = world.objects(steps).poses["box"]
         yaw = pb.getEulerFromQuaternion(pose.orientation)[2]
