@@ -126,8 +126,9 @@ def bench_lockstep(sim_seconds: float, rtt_samples: int, repeats: int, physics: 
                 speeds[v].append(_timed_run(proc, c, None, drive, n, periods, info.control_period,
                                             f"run {i + 1}, {label(v)}"))
         for v in variants:
-            print(f"  lock-step speed, {label(v)}: median {statistics.median(speeds[v]):.1f}x, "
-                  f"best {max(speeds[v]):.1f}x real time{' (target >= 20x)' if v == variants[0] else ''}")
+            median = statistics.median(speeds[v])
+            verdict = f" (target >= 20x: {'met' if median >= 20 else 'NOT met'})" if v == variants[0] else ""
+            print(f"  lock-step speed, {label(v)}: median {median:.1f}x, best {max(speeds[v]):.1f}x real time{verdict}")
 
         for name, cmd, steps, v in (("1 physics step", Command(0.0, 0.0), 1, variants[0]),
                                     ("1 physics step", Command(0.0, 0.0), 1, variants[1]),
@@ -140,9 +141,10 @@ def bench_lockstep(sim_seconds: float, rtt_samples: int, repeats: int, physics: 
                 t = time.perf_counter()
                 c.step(cmd, steps)
                 rtt.append((time.perf_counter() - t) * 1e3)
-            print(f"  step round trip ({name}, {label(v)}, {rtt_samples} queries): median "
-                  f"{statistics.median(rtt):.3f} ms, p90 {_percentile(rtt, 0.9):.3f} ms, "
-                  f"p99 {_percentile(rtt, 0.99):.3f} ms")
+            median = statistics.median(rtt)
+            verdict = f" (target < 1 ms: {'met' if median < 1.0 else 'NOT met'})" if v == variants[0] else ""
+            print(f"  step round trip ({name}, {label(v)}, {rtt_samples} queries): median {median:.3f} ms, "
+                  f"p90 {_percentile(rtt, 0.9):.3f} ms, p99 {_percentile(rtt, 0.99):.3f} ms{verdict}")
         use(variants[1])                # the observer run below: the executive's defaults
 
         with proc.client() as observer:   # every step is also published: a live viewer sees them all

@@ -20,8 +20,9 @@ non-contact passes) sinks under 1 mm, matches the reference's 6.79 m and costs a
 (the corner push turns the box 90 deg without a contact switch; the blocked-switch fallback does not finish
 in 60 s), the Fig. 8 L/C/R mission passes at ERP 0.4 but not at 0.8 (more than 8 contact switches), and
 Table II's centre-only row at 0 deg fell from 100 % to 60 % in a partial 25-trial run: adopting it means
-re-validating the push executor and every published figure, not just flipping a flag. Even then the
-lock-step benchmark gave 16.1x (best 18.5x) over Zenoh on a busy host, so it alone does not reach 20x here.
+re-validating the push executor and every published figure, not just flipping a flag. Speed does not call
+for it: on a quiet host the defaults run the lock-step benchmark at 24-27x over Zenoh (this candidate gave
+16.1x, best 18.5x, on a busy one, where the defaults give about 11x).
 """
 
 from __future__ import annotations
