@@ -59,8 +59,8 @@ def straight_push(controller: WholeBodyController, mass: float = 10.0, friction:
         "movable": [{"id": "box", "center": [box_x, y0], "size": [BOX_SIZE, BOX_SIZE, 0.5], "yaw": 0,
                      "mass": mass, "friction": friction}]})
     world = SimWorld(scene, seed=0)
-    steps_per_control = physics_steps_per_control(world.physics.dt)
     try:
+        steps_per_control = physics_steps_per_control(world.physics.dt)
         q0 = nominal_push_posture()
         for joint, value in zip(world.robot.arm, q0, strict=True):
             pb.resetJointState(world.robot.body, joint, float(value), physicsClientId=world.cid)
