@@ -22,7 +22,7 @@ from functools import lru_cache
 import numpy as np
 
 from namo_bt.geometry import Pose2, wrap_angle
-from namo_bt.robot_model import ROBOT
+from namo_bt.robot_model import ROBOT, RobotGeometry
 
 FACES = ("front", "back", "left", "right")
 ANCHORS = ("L", "C", "R")
@@ -160,15 +160,17 @@ def push_heading(pose: Pose2, face: str) -> float:
     return wrap_angle(pose.yaw + math.atan2(n[1], n[0]))
 
 
-def contact_base_pose(pose: Pose2, size: tuple[float, ...], mode: ContactMode, standoff: float = 0.0) -> Pose2:
+def contact_base_pose(pose: Pose2, size: tuple[float, ...], mode: ContactMode, standoff: float = 0.0,
+                      geometry: RobotGeometry = ROBOT) -> Pose2:
     """Robot base pose that puts the nominal pushing TCP on the anchor (``standoff`` m further back).
 
-    The base faces along the face's inward normal, centred behind the anchor, with the anchor at
-    ``ROBOT.push_tcp_forward`` (+ standoff) ahead of the base centre.
+    The base faces along the face's inward normal, centred behind the anchor, with the anchor at the
+    robot's ``push_tcp_forward`` (+ standoff) ahead of the base centre (``geometry``: the scene's robot,
+    ``Scene.robot.geometry``; default the built-in one).
     """
     ax, ay = anchor_world(pose, size, mode)
     heading = push_heading(pose, mode.face)
-    back = ROBOT.push_tcp_forward + standoff
+    back = geometry.push_tcp_forward + standoff
     return Pose2(ax - back * math.cos(heading), ay - back * math.sin(heading), heading)
 
 

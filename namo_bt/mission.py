@@ -34,7 +34,7 @@ from namo_bt.bt import keys as K
 from namo_bt.bt.service import PlanNamoService
 from namo_bt.bt.substitution import Substitution
 from namo_bt.errors import UserError
-from namo_bt.pushers import PUSHERS
+from namo_bt.pushers import PUSHERS, scene_pusher
 from namo_bt.report import MissionReport, ObstacleReport, goal_reached, hypothesis_json, relocation_targets
 from namo_bt.scene import Scene, load_scene
 from namo_bt.sim.physics import PHYSICS_PRESETS
@@ -312,6 +312,13 @@ class Mission:
             except (OSError, ValueError, RuntimeError) as exc:
                 raise UserError(f"--controller learned: cannot load the policy ({exc})") from None
 
+    def _check_pushers(self, scene: Scene) -> None:
+        """Refuse an arm pusher (executed or planned for) when the scene's robot cannot carry the arm."""
+        c = self.config
+        scene_pusher(c.pusher, scene, "--pusher")
+        if c.plan_pusher is not None:
+            scene_pusher(c.plan_pusher, scene, "--plan-pusher")
+
     def _prepare_output(self, scene: Scene) -> None:
         c = self.config
         self.out_dir = Path(c.out_dir) if c.out_dir is not None else default_out_dir(scene.name)
@@ -477,6 +484,7 @@ class Mission:
         self._check_options()
         scene = c.scene if isinstance(c.scene, Scene) else load_scene(c.scene)
         self.scene = scene
+        self._check_pushers(scene)
         if c.perception == "apriltag":
             untagged = [b.id for b in scene.movable if not b.tags]
             if untagged:

@@ -1,4 +1,4 @@
-"""The mission report of `namo-bt run` (DESIGN.md): what was planned, what happened, how far off it ended.
+"""The mission report of `namo-bt run` (README: Outputs): what was planned, what happened, how far off it ended.
 
 :class:`MissionReport` is plain data; :func:`build_report` fills it from the scene, the executed plans,
 the recorded trajectory and the executive's outcome; :meth:`MissionReport.to_json` is the file format

@@ -1,4 +1,4 @@
-"""Scene model: load, validate and query the YAML scene files described in DESIGN.md.
+"""Scene model: load, validate and query the YAML scene files described in the README (Scene files).
 
 A scene is pure data (dataclasses + shapely geometry). Every problem a user can cause is reported as a
 :class:`SceneError` whose message names the file, the entry and the problem; the CLI turns it into a
@@ -13,12 +13,15 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
-from shapely.geometry import Polygon, box
+from shapely.geometry import Point, Polygon, box
 from shapely.ops import unary_union
+from shapely.strtree import STRtree
 
 from namo_bt.errors import UserError
 from namo_bt.geometry import Pose2, footprint_polygon, rectangle_polygon
+from namo_bt.robot_model import RobotGeometry, robot_geometry_for
 
 SCENES_DIR = Path(__file__).resolve().parent / "scenes"
 FACES = ("front", "back", "left", "right")
@@ -91,9 +94,17 @@ class FrictionPatch:
 
 @dataclass(frozen=True)
 class RobotSpec:
+    """The scene's robot: its footprint (length, width) and start and goal poses."""
+
     footprint: tuple[float, float]
     start: Pose2
     goal: Pose2
+
+    @property
+    def geometry(self) -> RobotGeometry:
+        """The whole robot description for this footprint (contact poses, arm, simulator base), see
+        :func:`namo_bt.robot_model.robot_geometry_for`."""
+        return robot_geometry_for(self.footprint)
 
 
 @dataclass(frozen=True)
@@ -449,20 +460,43 @@ def validate_geometry(scene: Scene) -> None:
     for m in scene.movable:
         if not area.buffer(1e-9).contains(m.polygon):
             raise SceneError(f"{src}: movable '{m.id}': box lies (partly) outside the bounds {list(scene.bounds)}")
-    for i, a in enumerate(scene.movable):
-        for b in scene.movable[i + 1:]:
-            if a.polygon.intersection(b.polygon).area > OVERLAP_TOLERANCE:
-                raise SceneError(f"{src}: movable '{a.id}': overlaps movable '{b.id}'")
-        for f in scene.fixed:
-            if a.polygon.intersection(f.polygon).area > OVERLAP_TOLERANCE:
-                raise SceneError(f"{src}: movable '{a.id}': overlaps fixed obstacle '{f.id}'")
+    boxes = [m.polygon for m in scene.movable]
+    walls = [f.polygon for f in scene.fixed]
+    # candidate pairs from a spatial index (a room of 200 boxes has 20 000 pairs), areas only for those
+    box_pairs = STRtree(boxes).query(boxes, predicate="intersects") if boxes else np.zeros((2, 0), int)
+    wall_pairs = STRtree(walls).query(boxes, predicate="intersects") if boxes and walls else np.zeros((2, 0), int)
+    for i, j in sorted(zip(box_pairs[0].tolist(), box_pairs[1].tolist(), strict=True)):
+        if i < j and boxes[i].intersection(boxes[j]).area > OVERLAP_TOLERANCE:
+            raise SceneError(f"{src}: movable '{scene.movable[i].id}': overlaps movable '{scene.movable[j].id}'")
+    for i, j in sorted(zip(wall_pairs[0].tolist(), wall_pairs[1].tolist(), strict=True)):
+        if boxes[i].intersection(walls[j]).area > OVERLAP_TOLERANCE:
+            raise SceneError(f"{src}: movable '{scene.movable[i].id}': overlaps fixed obstacle '{scene.fixed[j].id}'")
     for label, pose in (("start", scene.robot.start), ("goal", scene.robot.goal)):
         fp = footprint_polygon(pose, scene.robot.footprint)
         if not area.buffer(1e-9).contains(fp):
             raise SceneError(f"{src}: robot.{label}: robot footprint at {pose.as_deg_list()} is outside the bounds")
         for f in scene.fixed:
             if fp.intersection(f.polygon).area > OVERLAP_TOLERANCE:
-                raise SceneError(f"{src}: robot.{label}: robot footprint collides with fixed obstacle '{f.id}'")
+                raise SceneError(f"{src}: robot.{label}: robot footprint collides with fixed obstacle '{f.id}' "
+                                 f"({overlap_text(fp, f.polygon)})")
+        if label == "goal":
+            continue    # a box standing on the goal is a NAMO task: the planner moves it off
         for m in scene.movable:
             if fp.intersection(m.polygon).area > OVERLAP_TOLERANCE:
-                raise SceneError(f"{src}: robot.{label}: robot footprint collides with movable '{m.id}'")
+                raise SceneError(f"{src}: robot.{label}: robot footprint collides with movable '{m.id}' "
+                                 f"({overlap_text(fp, m.polygon)})")
+
+
+def overlap_text(a: Polygon, b: Polygon) -> str:
+    """How much two polygons overlap: area and how deep the deepest point of the overlap lies in ``b``."""
+    inter = a.intersection(b)
+    pts = [Point(c) for g in getattr(inter, "geoms", [inter]) if hasattr(g, "exterior") for c in g.exterior.coords]
+    depth = max((b.exterior.distance(p) for p in pts), default=0.0)
+    depth = max(depth, max((a.exterior.distance(p) for p in pts), default=0.0))
+    return f"overlap {inter.area * 1e4:.1f} cm^2, {depth * 100:.1f} cm deep"
+
+
+def goal_covering_movables(scene: Scene) -> list[str]:
+    """Movables the robot footprint at the goal overlaps (they must be moved off the goal first)."""
+    fp = footprint_polygon(scene.robot.goal, scene.robot.footprint)
+    return [m.id for m in scene.movable if fp.intersection(m.polygon).area > OVERLAP_TOLERANCE]

@@ -1,10 +1,15 @@
 """Robot assembly for PyBullet: tracked base box + Unitree Z1 arm + pusher pad, as one generated URDF.
 
 The base is a box (footprint x (clearance + body height)) whose link frame sits at its centre, so the
-PyBullet base pose is the centre of mass. The Z1 (from ``example-robot-data``) hangs off it at
-``ROBOT.arm_mount`` with primitive collision only; the gripper's moving jaw is dropped (it is locked in the
-arm model) and the pad, a disc of ``ROBOT.pad_radius``, is fixed at ``ROBOT.pad_offset`` along the tip
-frame's x axis. Visual meshes are kept (with absolute paths) only when asked for, since they slow loading.
+PyBullet base pose is the centre of mass. The Z1 (from ``example-robot-data``) hangs off it at the robot's
+``arm_mount`` with primitive collision only; the gripper's moving jaw is dropped (it is locked in the arm
+model) and the pad, a disc of ``pad_radius``, is fixed at ``pad_offset`` along the tip frame's x axis.
+Visual meshes are kept (with absolute paths) only when asked for, since they slow loading.
+
+The base box has the robot's footprint (the scene's: ``Scene.robot.geometry``). A robot whose base cannot
+carry the arm (:attr:`~namo_bt.robot_model.RobotGeometry.can_carry_arm`) gets the arm without collision
+shapes: the backend still reports arm joints and a TCP, but nothing of it touches the world (only the base
+front pushes).
 """
 
 from __future__ import annotations
@@ -71,12 +76,13 @@ def build_urdf_text(geom: RobotGeometry = ROBOT, visuals: bool = False) -> str:
 
     drop_links = {"world", "gripperMover"}
     drop_joints = {"base_static_joint", "jointGripper"}
+    carried = geom.can_carry_arm
     for child in z1:
         if child.tag == "link" and child.get("name") not in drop_links:
             if not visuals:
                 for v in child.findall("visual"):
                     child.remove(v)
-            if child.get("name") == ARM_TIP_FRAME:  # mesh collision -> none; the pad makes contact
+            if child.get("name") == ARM_TIP_FRAME or not carried:  # tip: mesh collision -> none, the pad pushes
                 for c in child.findall("collision"):
                     child.remove(c)
             robot.append(child)
@@ -98,7 +104,7 @@ def build_urdf_text(geom: RobotGeometry = ROBOT, visuals: bool = False) -> str:
     ET.SubElement(pin, "origin", xyz="0 0 0", rpy="0 0 0")
     ET.SubElement(pin, "mass", value="0.1")
     ET.SubElement(pin, "inertia", ixx="1e-4", iyy="1e-4", izz="1e-4", ixy="0", ixz="0", iyz="0")
-    for tag in ("visual", "collision"):
+    for tag in ("visual", "collision") if carried else ("visual",):
         el = ET.SubElement(pad, tag)
         ET.SubElement(el, "origin", xyz="0 0 0", rpy=f"0 {math.pi / 2} 0")  # disc axis along tip x
         g = ET.SubElement(el, "geometry")

@@ -21,7 +21,7 @@ import zenoh
 from namo_bt.sim.physics import preset_name
 from namo_bt.sim.world import PhysicsSettings, SimWorld
 
-from namo_bt.robot_model import ARM_JOINTS, ROBOT
+from namo_bt.robot_model import ARM_JOINTS
 from namo_bt.scene import Scene, SceneError, parse_scene, scene_from_dict
 from namo_bt.transport import keys
 from namo_bt.transport.messages import (
@@ -277,15 +277,15 @@ class BackendServer:
 
     def limits(self):
         w = self.world
-        return Limits(ROBOT.max_track_speed, w.robot.arm_lower, w.robot.arm_upper)
+        return Limits(w.geom.max_track_speed, w.robot.arm_lower, w.robot.arm_upper)
 
     def info(self) -> BackendInfo:
         w = self.world
         return BackendInfo(
             backend_id=self.backend_id, kind="sim", mode="realtime" if self.opts.realtime else "lockstep",
             control_period=self.opts.control_period, physics_dt=self.opts.physics.dt,
-            command_timeout=self.opts.command_timeout, max_track_speed=ROBOT.max_track_speed,
-            track_width=ROBOT.track_width, arm_joints=ARM_JOINTS, arm_lower=w.robot.arm_lower,
+            command_timeout=self.opts.command_timeout, max_track_speed=w.geom.max_track_speed,
+            track_width=w.geom.track_width, arm_joints=ARM_JOINTS, arm_lower=w.robot.arm_lower,
             arm_upper=w.robot.arm_upper, scene=w.scene.name, objects=tuple(w.box_ids), seed=w.seed,
             state_seq=self.seq, physics=preset_name(self.opts.physics),
         )

@@ -1,11 +1,12 @@
 """The simulated world: a PyBullet scene built from a :class:`~namo_bt.scene.Scene`, plus the robot.
 
 One :class:`SimWorld` owns one PyBullet client. It builds the floor (plane, optional friction patches),
-static obstacles, boundary walls and boxes, loads the robot and drives it: the tracked base is a
-force-limited velocity source (a fixed constraint whose target pose integrates the unicycle kinematics of
-the commanded track speeds, capped at the traction force so the base stalls against heavy boxes), the arm
-joints are position controlled. Everything runs at a fixed dt with fixed solver settings, and rebuilding
-resets the PyBullet world, so the same scene, seed and commands give bit-identical results.
+static obstacles, boundary walls and boxes, loads the scene's robot (``scene.robot.geometry``: the base box
+has the scene's footprint) and drives it: the tracked base is a force-limited velocity source (a fixed
+constraint whose target pose integrates the unicycle kinematics of the commanded track speeds, capped at
+the traction force so the base stalls against heavy boxes), the arm joints are position controlled.
+Everything runs at a fixed dt with fixed solver settings, and rebuilding resets the PyBullet world, so the
+same scene, seed and commands give bit-identical results.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import shapely
 from namo_bt.sim.physics import DEFAULT_PHYSICS, PhysicsSettings
 from namo_bt.sim.robot import RobotIndices, com_height, load_robot
 
-from namo_bt.robot_model import ARM_STOW, CAMERA, ROBOT, CameraMount, RobotGeometry
+from namo_bt.robot_model import ARM_STOW, CAMERA, CameraMount, RobotGeometry
 from namo_bt.scene import Scene
 from namo_bt.transport.messages import (
     CameraImage,
@@ -60,10 +61,12 @@ class SimWorld:
     """A scene + robot in one PyBullet client, advanced in fixed steps."""
 
     def __init__(self, scene: Scene, seed: int = 0, physics: PhysicsSettings = DEFAULT_PHYSICS,
-                 gui: bool = False, visuals: bool = False, geom: RobotGeometry = ROBOT,
+                 gui: bool = False, visuals: bool = False, geom: RobotGeometry | None = None,
                  camera: CameraMount = CAMERA):
+        """``geom``: the robot to build; default the scene's own (``scene.robot.geometry``, also after a
+        rebuild with another scene)."""
         self.physics = physics
-        self.geom = geom
+        self._geom_override = geom
         self.camera = camera
         self.gui = gui
         self.visuals = visuals or gui
@@ -78,6 +81,7 @@ class SimWorld:
     def build(self, scene: Scene, seed: int = 0) -> None:
         """(Re)build the whole world from ``scene``; raises on a PyBullet failure."""
         c = self.cid
+        self.geom = self._geom_override if self._geom_override is not None else scene.robot.geometry
         p.resetSimulation(physicsClientId=c)
         tags = _tags_module()
         if tags is not None and hasattr(tags, "forget_tag_plates"):

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from namo_bt.control.kinematics import tracks_from_twist
 from namo_bt.geometry import Pose2, wrap_angle
-from namo_bt.robot_model import ROBOT
+from namo_bt.robot_model import ROBOT, RobotGeometry
 
 
 @dataclass(frozen=True)
@@ -43,13 +43,16 @@ class FollowStep:
 
 
 class PathFollower:
-    """Follows ``path`` (world poses, last = goal) with the tracked base."""
+    """Follows ``path`` (world poses, last = goal) with the tracked base of the robot ``geometry`` (the
+    scene's, ``Scene.robot.geometry``: its track width and speed limit turn twists into track speeds)."""
 
-    def __init__(self, path: list[Pose2], params: FollowParams | None = None) -> None:
+    def __init__(self, path: list[Pose2], params: FollowParams | None = None,
+                 geometry: RobotGeometry = ROBOT) -> None:
         if not path:
             raise ValueError("PathFollower needs at least one pose")
         self.path = _drop_in_place_turns(list(path))
         self.params = params or FollowParams()
+        self.geometry = geometry
         self.index = 0
         self._stall_ref: Pose2 | None = None
         self._last_progress_time: float | None = None
@@ -90,6 +93,10 @@ class PathFollower:
         since = self._last_progress_time if self._last_progress_time is not None else now
         return now - since > self.params.stall_time
 
+    def _tracks(self, v: float, w: float) -> tuple[float, float]:
+        """Track speeds (left, right) of the twist (v, w) for this robot."""
+        return tracks_from_twist(v, w, self.geometry.track_width, self.geometry.max_track_speed)
+
     def command(self, base: Pose2) -> FollowStep:
         """Track speeds for this control period."""
         p = self.params
@@ -103,7 +110,7 @@ class PathFollower:
                 return FollowStep(0.0, 0.0, True, dist_end)
             w = max(-p.max_turn_rate, min(p.max_turn_rate, p.heading_gain * err))
             w = math.copysign(max(abs(w), 0.15), w)
-            left, right = tracks_from_twist(0.0, w, ROBOT.track_width, ROBOT.max_track_speed)
+            left, right = self._tracks(0.0, w)
             return FollowStep(left, right, False, dist_end)
         # look-ahead point: first pose at least `lookahead` away, else the goal
         target = goal
@@ -116,7 +123,7 @@ class PathFollower:
         ang = wrap_angle(math.atan2(target.y - base.y, target.x - base.x) - heading)
         if abs(ang) > p.turn_in_place:
             w = max(-p.max_turn_rate, min(p.max_turn_rate, p.heading_gain * ang))
-            left, right = tracks_from_twist(0.0, w, ROBOT.track_width, ROBOT.max_track_speed)
+            left, right = self._tracks(0.0, w)
             return FollowStep(left, right, False, dist_end)
         speed = min(p.max_speed, p.max_speed * max(0.25, remaining / p.slow_radius))
         speed *= max(0.3, math.cos(ang))
@@ -124,7 +131,7 @@ class PathFollower:
         w = 2.0 * speed * math.sin(ang) / lookahead
         w = max(-p.max_turn_rate, min(p.max_turn_rate, w))
         v = -speed if reverse else speed
-        left, right = tracks_from_twist(v, w, ROBOT.track_width, ROBOT.max_track_speed)
+        left, right = self._tracks(v, w)
         return FollowStep(left, right, False, dist_end)
 
 

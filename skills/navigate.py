@@ -3,7 +3,8 @@
 The route in the blackboard was planned from the robot's start in the world after all relocations; the
 robot is elsewhere by the time it navigates, so the leaf plans afresh from the measured base pose to the
 route's last pose in the *observed* world (every box at its observed pose) and follows that path. If the
-planner finds nothing, it follows the given route from its nearest pose instead.
+planner finds nothing, it follows the given route from its nearest pose instead, if that part of it is
+still collision-free in the observed world (else FAILURE, and the tree replans).
 SUCCESS: within the port tolerances of the goal. FAILURE: no route at all, the base stalled, or it kept
 moving without getting closer to the goal for 30 s.
 """
@@ -52,8 +53,12 @@ class NavigatePhase:
             if res.ok:
                 return res.path
         if self.route:
+            # the planned route from its nearest pose, but only where it is still free: following a stale
+            # route into a box or a corner strands the robot, a FAILURE lets the tree replan
             nearest = min(range(len(self.route)), key=lambda i: self.route[i].distance_to(start))
-            return [start, *self.route[nearest:]]
+            rest = self.route[nearest:]
+            if grid.path_free(rest, world.robot.footprint, 0.0):
+                return [start, *rest]
         return []
 
     def tick(self, obs: Observation) -> PhaseTick:
@@ -65,7 +70,7 @@ class NavigatePhase:
             path = self._future.result()
             if not path:
                 return PhaseTick(stow_command(), FAILURE, "no path to the navigation goal")
-            self.follower = PathFollower(path, self.params)
+            self.follower = PathFollower(path, self.params, self.scene.robot.geometry)
         step = self.follower.command(obs.base)
         if step.done:
             return PhaseTick(stow_command(), SUCCESS, "at the goal")

@@ -41,7 +41,6 @@ from namo_bt.contact import (
     ContactMode,
     ModeSelectionParams,
     anchor_world,
-    contact_base_pose,
     face_alignment_angle,
     mode_changed,
     push_heading,
@@ -55,8 +54,8 @@ from namo_bt.control.interface import ControlInput, WholeBodyController
 from namo_bt.geometry import Pose2, footprint_polygon, rectangle_polygon, wrap_angle
 from namo_bt.planning.grid import OccupancyGrid, densify_poses
 from namo_bt.planning.navigation import NavResult, plan_path
-from namo_bt.pushers import Pusher, body_contact_pose  # shared with the planner
-from namo_bt.robot_model import ARM_STOW, ROBOT
+from namo_bt.pushers import Pusher  # shared with the planner
+from namo_bt.robot_model import ARM_STOW, ROBOT, RobotGeometry
 from namo_bt.scene import Scene
 from namo_bt.transport.messages import Command
 
@@ -101,7 +100,10 @@ class PushConfig:
     # a box this far from its planned push path has left the plan (the planner's checks of room for the
     # robot no longer hold there): the push fails so that the tree replans from the observed world
     max_path_deviation: float = 0.30
-    nav_margin: float = 0.05
+    # repositioning keeps this margin (then the fallback): with exact geometry a path may run right at
+    # its margin, and tracking errors of a few cm must not touch the box
+    nav_margin: float = 0.10
+    nav_margin_fallback: float = 0.05
     plan_time_limit: float = 2.0
     planner: str = "hybrid-astar"
     async_planning: bool = True
@@ -144,6 +146,16 @@ class PushTask:
     def box_size(self) -> tuple[float, ...]:
         return tuple(self.scene.movable_by_id(self.box_id).size)
 
+    @property
+    def geometry(self) -> RobotGeometry:
+        """The robot that pushes: the scene's (its front edge, arm mount and tracks)."""
+        return self.scene.robot.geometry
+
+    @property
+    def pusher(self) -> Pusher:
+        """The configured pusher (``config.contact``) on the scene's robot."""
+        return Pusher(self.config.contact, self.geometry)
+
     def box_pose(self, obs: Observation) -> Pose2:
         pose = obs.boxes.get(self.box_id)
         if pose is None:
@@ -158,13 +170,12 @@ def stow_command(left: float = 0.0, right: float = 0.0) -> Command:
     return Command(left, right, tuple(ARM_STOW))
 
 
-def ready_posture() -> tuple[float, ...]:
-    """Arm joints with the pad at the nominal pushing point (unfolded before contact)."""
-    return tuple(float(q) for q in nominal_push_posture())
+def ready_posture(geometry: RobotGeometry = ROBOT) -> tuple[float, ...]:
+    """Arm joints with the pad at the nominal pushing point of ``geometry`` (unfolded before contact)."""
+    return tuple(float(q) for q in nominal_push_posture(geometry))
 
 
-def _clamp_tracks(left: float, right: float) -> tuple[float, float]:
-    v = ROBOT.max_track_speed
+def _clamp_tracks(left: float, right: float, v: float = ROBOT.max_track_speed) -> tuple[float, float]:
     return max(-v, min(v, left)), max(-v, min(v, right))
 
 
@@ -173,9 +184,14 @@ def _clamp_tracks(left: float, right: float) -> tuple[float, float]:
 # --------------------------------------------------------------------------------------------------
 
 def pre_contact_pose(task: PushTask, box: Pose2, mode: ContactMode, standoff: float) -> Pose2:
-    if task.config.contact == "body":
-        return body_contact_pose(box, task.box_size, mode, standoff)
-    return contact_base_pose(box, task.box_size, mode, standoff)
+    """Base pose ``standoff`` m behind the contact pose of the task's pusher (as the planner computes it)."""
+    return task.pusher.contact_pose(box, task.box_size, mode, standoff)
+
+
+def base_front(task: PushTask, base: Pose2) -> np.ndarray:
+    """World position of the middle of the base's front edge (the body pusher's pushing point)."""
+    f = task.geometry.front_x
+    return np.array([base.x + f * math.cos(base.yaw), base.y + f * math.sin(base.yaw)])
 
 
 def normal_world(box: Pose2, face: str) -> np.ndarray:
@@ -188,9 +204,7 @@ def pusher_depth(task: PushTask, obs: Observation, box: Pose2, mode: ContactMode
     n = normal_world(box, mode.face)[:2]
     ax, ay = anchor_world(box, task.box_size, mode)
     if task.config.contact == "body":
-        b = obs.base
-        front = np.array([b.x + ROBOT.front_x * math.cos(b.yaw), b.y + ROBOT.front_x * math.sin(b.yaw)])
-        return float((front - np.array([ax, ay])) @ n)
+        return float((base_front(task, obs.base) - np.array([ax, ay])) @ n)
     tcp = np.array(obs.state.tcp[:2])
     return float((tcp - np.array([ax, ay])) @ n) + pad_reach(obs.state.tcp[3:], n)
 
@@ -211,8 +225,7 @@ def pusher_lateral_error(task: PushTask, obs: Observation, box: Pose2, mode: Con
     t = np.array([-n[1], n[0]])
     ax, ay = anchor_world(box, task.box_size, mode)
     if task.config.contact == "body":
-        b = obs.base
-        p = np.array([b.x + ROBOT.front_x * math.cos(b.yaw), b.y + ROBOT.front_x * math.sin(b.yaw)])
+        p = base_front(task, obs.base)
     else:
         p = np.array(obs.state.tcp[:2])
     return abs(float((p - np.array([ax, ay])) @ t))
@@ -238,8 +251,12 @@ class PusherTracker:
 
     def __init__(self, task: PushTask) -> None:
         self.task = task
-        self.body = AnalyticWholeBodyController(AnalyticControllerParams(tcp_forward=ROBOT.front_x)) \
+        geometry = task.geometry
+        self.body = AnalyticWholeBodyController(AnalyticControllerParams().for_robot(geometry, geometry.front_x)) \
             if task.config.contact == "body" else None
+        use_robot = getattr(task.controller, "use_robot", None)
+        if self.body is None and callable(use_robot):
+            use_robot(geometry)         # the arm controller's pushing point, tracks and arm mount
         self._fresh = True
         self._offset = 0.0
         self._key: tuple | None = None
@@ -268,12 +285,11 @@ class PusherTracker:
         if self.body is not None:
             r = anchor_world(box, task.box_size, mode)
             target = np.array([r[0] + depth * n[0], r[1] + depth * n[1], 0.0])
-            b = s.base
-            front = np.array([b.x + ROBOT.front_x * math.cos(b.yaw), b.y + ROBOT.front_x * math.sin(b.yaw)])
+            front = base_front(task, s.base)
             target = target + n * self._integrate(mode, float((target[:2] - front) @ n[:2]), task.config.control_dt)
             inp = self._input(obs, target, vel)
             left, right = self.body.base_command(inp)
-            left, right = _clamp_tracks(left, right)
+            left, right = _clamp_tracks(left, right, task.geometry.max_track_speed)
             return Command(left, right, tuple(ARM_STOW))
         target = tcp_reference(box, task.box_size, mode, penetration=depth)
         lag = float((target[:2] - np.array(s.tcp[:2])) @ n[:2])
@@ -285,7 +301,7 @@ class PusherTracker:
             task.controller.reset()
             self._fresh = False
         out = task.controller.compute(self._input(obs, target, vel))
-        left, right = _clamp_tracks(out.v_left, out.v_right)
+        left, right = _clamp_tracks(out.v_left, out.v_right, task.geometry.max_track_speed)
         return Command(left, right, tuple(float(q) for q in out.arm_q_target))
 
     def _input(self, obs: Observation, target: np.ndarray, vel: np.ndarray) -> ControlInput:
@@ -352,7 +368,7 @@ class ApproachPhase:
         goal = pre_contact_pose(self.task, box, self.mode, self.standoff)
         for extra in self.STANDOFF_STEPS:
             goal = pre_contact_pose(self.task, box, self.mode, self.standoff + extra)
-            for margin in (cfg.nav_margin, 0.0):
+            for margin in (cfg.nav_margin, cfg.nav_margin_fallback, 0.0):
                 res = plan_path(grid, start, goal, world.robot.footprint, margin, planner=cfg.planner,
                                 time_limit=cfg.plan_time_limit)
                 if res.ok:
@@ -388,11 +404,11 @@ class ApproachPhase:
                                  f"{res.reason}".strip())
             self.goal = goal
             task.note(obs, f"approach {self.mode}: path of {res.length:.2f} m")
-            self.follower = PathFollower(res.path, FollowParams(position_tolerance=self.tolerance))
+            self.follower = PathFollower(res.path, FollowParams(position_tolerance=self.tolerance), task.geometry)
         step = self.follower.command(obs.base)
         # unfold the arm into the pushing posture on the last stretch (the pad stays clear of the face)
         ready = task.config.contact != "body" and step.distance_to_end < task.config.ready_distance
-        arm = ready_posture() if ready else tuple(ARM_STOW)
+        arm = ready_posture(task.geometry) if ready else tuple(ARM_STOW)
         if step.done:
             return PhaseTick(Command(0.0, 0.0, arm), SUCCESS, f"at the pre-contact pose of {self.mode}")
         if self.follower.stalled(obs.time, obs.base):
@@ -583,7 +599,7 @@ def first_mode(task: PushTask, box: Pose2, target: Pose2, final: Pose2 | None = 
 
 def _restrict(task: PushTask, mode: ContactMode) -> ContactMode:
     """The mode the task's pusher uses for ``mode`` (its face's centre anchor unless L/C/R)."""
-    return Pusher(task.config.contact).restrict(mode)
+    return task.pusher.restrict(mode)
 
 
 def path_deviation(pose: Pose2, path: Sequence[Pose2]) -> float:

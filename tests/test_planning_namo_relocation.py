@@ -12,7 +12,6 @@ from namo_bt.planning.relocation import (
     Relocation,
     RelocationParams,
     admissible_modes,
-    candidate_targets,
     evaluate_target,
     plan_relocation,
 )
@@ -64,11 +63,59 @@ def test_occupied_placement_is_rejected_with_the_occupant():
     assert out.culprits == ("o2",)
 
 
-def test_candidates_come_in_expanding_rings_near_first():
-    rings = candidate_targets(Pose2(5.0, 3.0, 0.0), RelocationParams())
-    radii = [max(t.distance_to(Pose2(5.0, 3.0)) for t in ring) for ring in rings]
-    assert radii == sorted(radii) and radii[0] < 0.6
-    assert len({round(t.yaw, 3) for t in rings[0]}) >= 3    # several yaws per position
+def test_candidates_cover_the_reachable_space_near_first_with_sound_bounds():
+    # a box in a room with a wall: candidates cover the whole room (not a few rings), come in levels of
+    # growing geodesic distance, never overlap anything, and their lower bounds never exceed the J_man of a
+    # verified relocation to them
+    from namo_bt.planning.placements import CandidateGenerator
+    from namo_bt.planning.relocation import _Planner
+
+    world = scene(fixed=[{"id": "wall", "center": [7.0, 3.0], "size": [0.2, 4.0]}],
+                  movable=[{"id": "o1", "center": [3.0, 3.0], "size": BOX}])
+    params = RelocationParams()
+    pl = _Planner(world, "o1", world.robot.start, world.robot.goal, None, (), params, NavContext())
+    gen = CandidateGenerator(pl.search, pl.box, world.robot.start, pl.approachable, pl.exact, world.bounds,
+                             spacing=0.25, yaw_offsets=(0.0, 25.0, -25.0), clearance=0.05, protect=None)
+    near, far = gen.level(2.0), gen.level(40.0)
+    assert len(near) > 50 and len(far) > 2 * len(near)
+    assert near.distances.max() <= 2.0 < far.distances.min()
+    assert far.poses[:, 0].max() > 8.5                  # beyond the wall's end, 5+ m away
+    assert len({round(float(t), 3) for t in near.poses[:, 2]}) == 3      # several yaws per position
+    assert list(near.lower_bounds) == sorted(near.lower_bounds)
+    polys = [f.polygon for f in world.fixed]
+    for x, y, t in near.poses[::7]:
+        fp = pl.box.polygon_at(Pose2(x, y, t))
+        assert all(fp.intersection(p).area < 1e-9 for p in polys)
+    # straight pushes (single-mode curves) get the smallest bounds for their distance
+    straight = Pose2(3.0 + 1.5, 3.0, 0.0)
+    for pose, lb in zip(near.poses.tolist(), near.lower_bounds.tolist(), strict=True):
+        if Pose2(*pose).distance_to(straight) < 0.01 and abs(pose[2]) < 1e-9:
+            out = pl.evaluate(straight)
+            assert isinstance(out, Relocation) and lb <= out.J_man + 1e-9
+            break
+    else:
+        raise AssertionError("the straight-push target is a candidate")
+
+
+def test_relocation_finds_the_cheap_straight_push_beyond_small_rings():
+    # the doorway box must go 2.5 m straight on before it leaves the route corridor; near targets that need
+    # the robot to walk round the box in the doorway fail. The best-first search over all reachable targets
+    # finds the straight push with one evaluation and stops on the bound (no out-and-back pushes).
+    world = scene(fixed=[{"id": "wall_s", "center": [5.0, 1.75], "size": [0.2, 3.5]},
+                         {"id": "wall_n", "center": [5.0, 6.25], "size": [0.2, 3.5]}],
+                  movable=[{"id": "door_box", "center": [5.0, 4.0], "size": [0.6, 0.94, 0.5]}],
+                  start=(2.0, 4.0, 0), goal=(8.0, 2.0, 0), bounds=(0, 0, 10, 8))
+    from namo_bt.planning.blockers import infer_blockers
+
+    nav = NavContext()
+    ref = infer_blockers(world, nav, max_paths=1)[0]
+    assert ref.key_blockers == ["door_box"]
+    res = plan_relocation(world, "door_box", world.robot.start, world.robot.goal, protect=ref.corridor, nav=nav)
+    assert res.ok, [r.kind for r in res.rejected if r.kind not in ("in_route_corridor", "placement_occupied")]
+    rel = res.relocation
+    assert rel.switches == 0 and abs(rel.target.y - 4.0) < 0.05 and rel.target.x > 6.5
+    assert rel.L_o < rel.target.distance_to(rel.start) + 0.1          # no detour of the box
+    assert res.candidates_tried <= 3
 
 
 def test_relocation_out_of_the_route_is_verified_and_costed():
@@ -109,7 +156,7 @@ def test_failure_result_lists_rejected_candidates_with_kinds():
     world = scene(fixed=walls, movable=[{"id": "o1", "center": [9.0, 3.0], "size": BOX}],
                   start=(1.0, 3.0, 0), goal=(3.0, 3.0, 0))
     res = plan_relocation(world, "o1", world.robot.start, world.robot.goal,
-                          params=RelocationParams(ring_radii=(0.5, 0.8)))
+                          params=RelocationParams(level_limits=(0.8,)))
     assert res.relocation is None and not res.ok
     assert res.rejected and all(r.kind for r in res.rejected)
     assert {r.kind for r in res.rejected} <= {"out_of_bounds", "placement_occupied", "in_route_corridor",
@@ -158,10 +205,9 @@ def test_contact_poses_in_a_tight_pocket_are_judged_consistently():
             obstacles).area < 1e-9 for d in (0.0, standoff))
 
     default = PushSearch(size, raster, fp, margin, 1.0, 1.0, 1.0)
-    exact = PushSearch(size, raster, fp, margin, 1.0, 1.0, 1.0,
-                       exact_grid=OccupancyGrid.from_polygons(world.bounds, polys, 0.05))
+    exact = PushSearch(size, raster, fp, margin, 1.0, 1.0, 1.0, exact=OccupancyGrid.from_polygons(world.bounds, polys))
     modes_default, modes_exact = default.admissible_modes(box_pose), exact.admissible_modes(box_pose)
-    assert modes_default == admissible_modes(world, "o1")
+    assert modes_exact == admissible_modes(world, "o1")     # the planner decides on the real polygons
     assert set(modes_default) <= set(modes_exact)
     assert "back" in {m.face for m in modes_exact} and "front" in {m.face for m in modes_exact}
     assert all(exact_free(m) for m in modes_exact)

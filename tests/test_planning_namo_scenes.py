@@ -104,8 +104,30 @@ def test_scene1_no_navigation_path_two_key_blockers_relocated(plans):
     recheck(plan)
 
 
-def test_scene2_two_namo_alternatives_cheaper_short_corridor_chosen(plans):
-    plan = plans("paper-scene-2")
+@pytest.fixture(scope="module")
+def full_plans() -> dict[str, NamoPlan]:
+    """Plans with every hypothesis expanded (prune=False): Table I reports the cost of each."""
+    cache: dict[str, NamoPlan] = {}
+
+    def get(name: str) -> NamoPlan:
+        if name not in cache:
+            cache[name] = plan_namo(load_scene(name), seed=0, prune=False)
+        return cache[name]
+
+    return get   # type: ignore[return-value]
+
+
+def same_selection(pruned: NamoPlan, full: NamoPlan) -> None:
+    """Pruning changes the work, never the selected plan."""
+    a, b = pruned.selected_hypothesis, full.selected_hypothesis
+    assert a is not None and b is not None
+    assert (a.label, a.strategy, a.J_total) == (b.label, b.strategy, b.J_total)
+    assert [(r.obstacle, r.target) for r in a.relocations] == [(r.obstacle, r.target) for r in b.relocations]
+
+
+def test_scene2_two_namo_alternatives_cheaper_short_corridor_chosen(plans, full_plans):
+    plan = full_plans("paper-scene-2")
+    same_selection(plans("paper-scene-2"), plan)
     assert not by_label(plan, "navigation-only").feasible
     a, b = by_label(plan, "NAMO-A"), by_label(plan, "NAMO-B")
     assert a.feasible and b.feasible
@@ -116,8 +138,9 @@ def test_scene2_two_namo_alternatives_cheaper_short_corridor_chosen(plans):
     recheck(plan)
 
 
-def test_scene3_detour_cheaper_than_interaction(plans):
-    plan = plans("paper-scene-3")
+def test_scene3_detour_cheaper_than_interaction(plans, full_plans):
+    plan = full_plans("paper-scene-3")
+    same_selection(plans("paper-scene-3"), plan)
     nav, namo = by_label(plan, "navigation-only"), by_label(plan, "NAMO")
     assert nav.feasible and namo.feasible
     assert namo.blockers == ["o2"] and namo.J_nav < nav.J_nav

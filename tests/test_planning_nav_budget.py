@@ -24,7 +24,7 @@ def maze_grid() -> OccupancyGrid:
 
 
 def fresh(grid: OccupancyGrid) -> OccupancyGrid:
-    return OccupancyGrid(grid.bounds, grid.resolution, grid.occupied.copy())
+    return grid.fresh_copy()
 
 
 def test_same_call_with_a_budget_gives_identical_output():

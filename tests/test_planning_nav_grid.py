@@ -59,7 +59,8 @@ def _shapely_blocked_by_cells(grid: OccupancyGrid, poses: np.ndarray) -> np.ndar
 
 
 def test_footprint_check_is_exact_against_the_occupied_cells():
-    grid = OccupancyGrid.from_polygons(BOUNDS, POLYS, resolution=0.05)
+    exact = OccupancyGrid.from_polygons(BOUNDS, POLYS, resolution=0.05)
+    grid = OccupancyGrid(exact.bounds, exact.resolution, exact.occupied)     # cells only, no polygons
     rng = np.random.default_rng(3)
     poses = np.stack([rng.uniform(-0.2, 6.2, 600), rng.uniform(-0.2, 4.2, 600), rng.uniform(-4, 4, 600)], axis=1)
     got = grid.poses_free(poses, FOOTPRINT, MARGIN)
@@ -69,6 +70,41 @@ def test_footprint_check_is_exact_against_the_occupied_cells():
     # the scalar and vectorised forms agree
     for k in range(0, 600, 37):
         assert grid.footprint_free(Pose2(*poses[k]), FOOTPRINT, MARGIN) == got[k]
+
+
+def _shapely_blocked(poses: np.ndarray) -> np.ndarray:
+    """Brute force against the real polygons: overlap with positive area, or outside the bounds."""
+    obstacles = shapely.union_all(POLYS)
+    area = box(*BOUNDS)
+    out = np.zeros(len(poses), dtype=bool)
+    for k, (x, y, t) in enumerate(poses):
+        fp = footprint_polygon(Pose2(x, y, t), FOOTPRINT, MARGIN)
+        out[k] = fp.difference(area).area > 1e-9 or fp.intersection(obstacles).area > 1e-9
+    return out
+
+
+def test_footprint_check_is_exact_against_the_polygons():
+    # the cells prune; poses they cannot prove free are decided on the polygons: a grid built from
+    # polygons answers exactly as shapely does, also for poses a few cm from an obstacle
+    grid = OccupancyGrid.from_polygons(BOUNDS, POLYS, resolution=0.05)
+    rng = np.random.default_rng(5)
+    poses = np.stack([rng.uniform(-0.2, 6.2, 800), rng.uniform(-0.2, 4.2, 800), rng.uniform(-4, 4, 800)], axis=1)
+    got = grid.poses_free(poses, FOOTPRINT, MARGIN)
+    want = ~_shapely_blocked(poses)
+    cells_only = OccupancyGrid(grid.bounds, grid.resolution, grid.occupied).poses_free(poses, FOOTPRINT, MARGIN)
+    assert (got & ~cells_only).sum() >= 3       # poses the cells alone would have rejected
+    assert np.array_equal(got, want)
+    for k in range(0, 800, 41):
+        assert grid.all_free(poses[k:k + 1], FOOTPRINT, MARGIN) == got[k]
+
+
+def test_a_goal_a_few_cm_inside_a_gap_is_free():
+    # 8.4 cm clearance against a 5 cm margin: free, though the 5 cm cells round the wall outwards
+    wall = box(0.0, 0.0, 6.0, 0.013)
+    grid = OccupancyGrid.from_polygons(BOUNDS, [wall], resolution=0.05)
+    pose = Pose2(3.0, 0.013 + 0.3 + 0.084, 0.0)
+    assert grid.footprint_free(pose, FOOTPRINT, MARGIN)
+    assert not OccupancyGrid(grid.bounds, grid.resolution, grid.occupied).footprint_free(pose, FOOTPRINT, MARGIN)
 
 
 def test_free_footprint_on_the_grid_is_free_against_the_polygons():

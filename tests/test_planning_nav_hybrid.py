@@ -140,7 +140,7 @@ def test_same_query_gives_the_same_path():
     grid = maze_grid()
     start, goal = Pose2(1.0, 1.0, 0.5), Pose2(9.0, 9.0, 2.0)
     a = plan_path(grid, start, goal, FOOTPRINT, MARGIN, seed=4)
-    b = plan_path(OccupancyGrid(grid.bounds, grid.resolution, grid.occupied.copy()), start, goal, FOOTPRINT,
+    b = plan_path(grid.fresh_copy(), start, goal, FOOTPRINT,
                   MARGIN, seed=4)
     assert a.ok and a.path == b.path and a.length == b.length
 
@@ -192,13 +192,13 @@ def test_random_clutter_paths_keep_the_contract(seed):
 
 
 def test_robot_that_cannot_turn_where_it_stands_backs_up_first():
-    # Right after a push: a box a few cm in front of the (margin-grown) footprint at an off-lattice yaw of 10 deg,
-    # so turning in place even a few degrees sweeps a front corner into the box.
+    # Right after a push: a box 2 cm in front of the (margin-grown) footprint at an off-lattice yaw of 10 deg,
+    # so turning in place even 5 degrees sweeps a front corner (3.5 cm) into the box.
     from namo_bt.geometry import rectangle_polygon
 
     yaw = math.radians(10)
     start = Pose2(3.0, 2.0, yaw)
-    front = FOOTPRINT[0] / 2 + MARGIN + 0.06 + 0.3   # 6 cm: the rasterised (rotated) box takes ~3 cm
+    front = FOOTPRINT[0] / 2 + MARGIN + 0.02 + 0.3
     boxp = rectangle_polygon(3.0 + front * math.cos(yaw), 2.0 + front * math.sin(yaw), 0.6, 1.2, yaw)
     grid = OccupancyGrid.from_polygons((0, 0, 8, 5), [boxp], 0.05)
     assert not grid.path_free([start, Pose2(3.0, 2.0, yaw + math.radians(5))], FOOTPRINT, MARGIN)

@@ -21,7 +21,6 @@ from namo_bt.planning.relocation import (
     Relocation,
     RelocationParams,
     admissible_modes,
-    candidate_targets,
     evaluate_target,
 )
 from namo_bt.pushers import LCR, Pusher, body_contact_pose, pusher_capability
@@ -62,7 +61,13 @@ def test_capabilities_mode_sets_and_base_poses():
 def test_push_executor_uses_the_shared_body_geometry():
     from namo_bt.skills import push_executor
 
-    assert push_executor.body_contact_pose is body_contact_pose
+    scene = walled_scene(1.0)
+    box, mode = Pose2(2.0, 1.0, 0.4), ContactMode("back", "C")
+    for kind in ("lcr", "center", "body"):
+        task = push_executor.PushTask(scene, "o1", None, push_executor.PushConfig(contact=kind))
+        assert push_executor.pre_contact_pose(task, box, mode, 0.3) == \
+            pusher_capability(kind, scene.robot.geometry).contact_pose(box, BOX, mode, 0.3)
+    assert push_executor.pre_contact_pose(task, box, mode, 0.3) == body_contact_pose(box, BOX, mode, 0.3)
 
 
 def test_centre_only_search_pushes_straight_and_cannot_turn_the_box():
@@ -79,8 +84,16 @@ def test_centre_only_search_pushes_straight_and_cannot_turn_the_box():
     turned = search.search(start, Pose2(6.0, 3.0, math.radians(25.0)))
     assert isinstance(turned, PushSearchFailure) and turned.reason == "cannot_turn"
     # ... so a centre-only pusher's relocation candidates all keep the box heading
-    rings = candidate_targets(start, RelocationParams(), can_turn=False)
-    assert all(abs(wrap_angle(t.yaw - start.yaw)) < 1e-9 for ring in rings for t in ring)
+    from namo_bt.planning.exact import ExactObstacles
+    from namo_bt.planning.placements import CandidateGenerator
+    from namo_bt.scene import MovableBox
+
+    gen = CandidateGenerator(search, MovableBox("o1", start, tuple(BOX)), Pose2(2.0, 3.0, 0.0),
+                             np.ones(len(search.table.modes), dtype=bool), ExactObstacles.of((0, 0, 10, 6), []),
+                             (0, 0, 10, 6), spacing=0.25, yaw_offsets=(0.0, 25.0, -25.0), clearance=0.05,
+                             protect=None)
+    cands = gen.level(3.0).poses
+    assert len(cands) > 50 and np.all(np.abs(cands[:, 2] - start.yaw) < 1e-9)
 
 
 def test_body_pusher_fits_where_the_arm_pusher_does_not():
@@ -105,7 +118,9 @@ def test_scene2_body_pushing_plans_centre_contacts_only(scene2_body):
     plan = scene2_body
     assert plan.pusher == "body" and plan.to_json()["pusher"] == "body"
     namo = [h for h in plan.hypotheses if h.strategy == "namo"]
-    assert [h.label for h in namo] == ["NAMO-A", "NAMO-B"] and all(h.feasible for h in namo)
+    assert [h.label for h in namo] == ["NAMO-A", "NAMO-B"] and namo[0].feasible
+    # NAMO-B cannot beat NAMO-A: the planner stops it on the lower bound instead of expanding it
+    assert namo[1].feasible or "beat the best plan" in namo[1].reason
     for h in namo:
         for rel in h.relocations:
             assert {m.anchor for m in rel.modes} == {"C"}, (h.label, rel.modes)

@@ -34,7 +34,7 @@ CASES = [
     ("duplicate_id", ("{id: o1,", "{id: pillar,"), ["duplicate id 'pillar'"]),
     ("overlapping_obstacles", ("center: [5.0, 4.5]", "center: [5.1, 1.2]"), ["'o1'", "overlaps", "pillar"]),
     ("start_in_collision", ("start: [1.0, 3.0, 0]", "start: [5.0, 1.2, 0]"), ["robot.start", "pillar"]),
-    ("goal_in_collision", ("goal: [9.0, 3.0, 0]", "goal: [5.0, 4.4, 0]"), ["robot.goal", "o1"]),
+    ("goal_in_collision", ("goal: [9.0, 3.0, 0]", "goal: [5.0, 1.2, 0]"), ["robot.goal", "pillar", "cm deep"]),
     ("goal_out_of_bounds", ("goal: [9.0, 3.0, 0]", "goal: [12.0, 3.0, 0]"), ["robot.goal", "outside the bounds"]),
     ("box_out_of_bounds", ("center: [5.0, 4.5]", "center: [9.8, 4.5]"), ["'o1'", "outside the bounds"]),
     ("zero_size", ("size: [0.8, 0.6, 0.5]", "size: [0.8, 0.0, 0.5]"), ["size[1]", "must be positive"]),

@@ -28,7 +28,7 @@ def bench_query(scene, planner: str, repeats: int) -> tuple[float, float, str, f
     grid = OccupancyGrid.from_scene(empty)
     times, cpus, lengths, status = [], [], [], ""
     for k in range(repeats):
-        g = OccupancyGrid(grid.bounds, grid.resolution, grid.occupied.copy())   # no warm planner caches
+        g = grid.fresh_copy()   # no warm planner caches
         t0, c0 = time.perf_counter(), time.process_time()
         res = plan_path(g, scene.robot.start, scene.robot.goal, scene.robot.footprint,
                         scene.planner.safety_margin, planner=planner, time_limit=30.0, seed=k)

@@ -1,6 +1,7 @@
-"""`namo-bt plan SCENE`: plan a NAMO mission and print the hypothesis table (DESIGN.md output contract).
+"""`namo-bt plan SCENE`: plan a NAMO mission and print the hypothesis table (the output contract in the README).
 
-Exit codes: 0 a feasible plan was selected, 1 no feasible hypothesis (reason printed), 2 bad input.
+Exit codes: 0 a feasible plan was selected, 1 no feasible hypothesis (reason printed), 2 bad input (also an
+arm pusher for a scene robot too small to carry the arm: use ``--pusher body``).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from pathlib import Path
 
 from namo_bt.errors import UserError
 from namo_bt.planning import dependencies
-from namo_bt.pushers import PUSHERS
+from namo_bt.pushers import PUSHERS, scene_pusher
 from namo_bt.scene import load_scene
 
 
@@ -28,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "centre anchor only), body (no arm: the base front pushes)")
     parser.add_argument("--no-dependency-expansion", action="store_true",
                         help="do not try auxiliary relocations (LLM/geometric dependency expansion)")
+    parser.add_argument("--no-prune", action="store_true",
+                        help="expand every hypothesis fully, even those whose lower bound on J_total cannot beat "
+                             "the best plan found (slower; the selected plan is the same)")
     parser.add_argument("--quiet", "-q", action="store_true", help="no progress messages on stderr")
     dependencies.add_llm_arguments(parser)
 
@@ -47,6 +51,7 @@ def _check_writable(path: str | None, what: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
+    scene_pusher(args.pusher, scene)      # a robot too small for the arm: refuse an arm pusher
     _check_writable(args.json, "--json")
     _check_writable(args.plot, "--plot")
     from namo_bt.planning.namo import plan_namo
@@ -58,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     expander = dependencies.expander_from_args(args)
     try:
         plan = plan_namo(scene, planner=args.planner, seed=args.seed, expander=expander, progress=progress,
-                         pusher=args.pusher)
+                         pusher=args.pusher, prune=not args.no_prune)
     finally:
         if expander is not None and hasattr(expander, "close"):
             expander.close()

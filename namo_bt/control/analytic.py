@@ -16,14 +16,14 @@ direction given with :meth:`AnalyticWholeBodyController.set_pad_direction`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from namo_bt.control.ik import ArmIK, IKResult
 from namo_bt.control.interface import ControlInput, ControlOutput
 from namo_bt.control.kinematics import integrate_unicycle, tracks_from_twist, twist_from_tracks
-from namo_bt.robot_model import ROBOT
+from namo_bt.robot_model import ROBOT, RobotGeometry
 
 
 @dataclass(frozen=True)
@@ -34,10 +34,17 @@ class AnalyticControllerParams:
     position_gain: float = 1.5                  # 1/s, on the look-ahead point error
     feedforward: float = 1.0                    # fraction of the target velocity fed forward
     max_track_speed: float = ROBOT.max_track_speed
+    track_width: float = ROBOT.track_width      # B of the track kinematics
     ik_iterations: int = 4                      # per call (warm-started, so it keeps refining online)
     ik_axis_iterations: int = 2
     keep_pad_level: bool = True                 # ask the IK (secondary task) for a forward, level pad
     predict: bool = True                        # solve for the state at the end of the period
+
+    def for_robot(self, geometry: RobotGeometry, tcp_forward: float | None = None) -> AnalyticControllerParams:
+        """These gains for the robot ``geometry``: its pushing point (or ``tcp_forward``), track width and
+        track speed limit."""
+        return replace(self, tcp_forward=geometry.push_tcp_forward if tcp_forward is None else tcp_forward,
+                       track_width=geometry.track_width, max_track_speed=geometry.max_track_speed)
 
 
 class AnalyticWholeBodyController:
@@ -52,6 +59,7 @@ class AnalyticWholeBodyController:
         self._q_prev: np.ndarray | None = None
         self._pad_direction: np.ndarray | None = None
         self.last_ik: IKResult | None = None
+        self.geometry: RobotGeometry = ROBOT     # the robot controlled (see use_robot)
 
     def set_pad_direction(self, direction_world: np.ndarray | None) -> None:
         """Ask for the pad normal along ``direction_world`` (e.g. the face's inward normal from
@@ -70,6 +78,16 @@ class AnalyticWholeBodyController:
         self._q_prev = None
         self.last_ik = None
 
+    def use_robot(self, geometry: RobotGeometry) -> None:
+        """Control the robot ``geometry`` (the scene's, ``Scene.robot.geometry``): its tracks and arm mount;
+        the look-ahead point moves with the robot's pushing point (a tuned ``tcp_forward`` keeps its offset
+        from it). Not part of the :class:`WholeBodyController` interface: the pushing skills call it when a
+        controller offers it."""
+        shift = geometry.push_tcp_forward - self.geometry.push_tcp_forward
+        self.params = self.params.for_robot(geometry, self.params.tcp_forward + shift)
+        self.ik.mount = tuple(geometry.arm_mount)
+        self.geometry = geometry
+
     def base_command(self, inp: ControlInput) -> tuple[float, float]:
         """Track speeds (left, right) that bring the look-ahead point onto the moving TCP target."""
         p = self.params
@@ -80,7 +98,7 @@ class AnalyticWholeBodyController:
         uy = p.feedforward * float(inp.tcp_target_vel[1]) + p.position_gain * (float(inp.tcp_target[1]) - look_y)
         v = c * ux + s * uy
         omega = (-s * ux + c * uy) / p.tcp_forward
-        return tracks_from_twist(v, omega, max_speed=p.max_track_speed)
+        return tracks_from_twist(v, omega, p.track_width, p.max_track_speed)
 
     def compute(self, inp: ControlInput) -> ControlOutput:
         p = self.params
@@ -88,7 +106,7 @@ class AnalyticWholeBodyController:
         target = np.asarray(inp.tcp_target, dtype=float)
         base = inp.base
         if p.predict:
-            v, omega = twist_from_tracks(v_left, v_right)
+            v, omega = twist_from_tracks(v_left, v_right, p.track_width)
             base = integrate_unicycle(inp.base, v, omega, inp.dt)
             target = target + np.asarray(inp.tcp_target_vel, dtype=float) * inp.dt
         seed = self._q_prev if self._q_prev is not None else np.asarray(inp.arm_q, dtype=float)

@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from namo_bt.control.kinematics import arm_to_world, direction_world_to_arm, world_to_arm
 from namo_bt.geometry import Pose2
-from namo_bt.robot_model import ARM_JOINTS, ARM_TIP_FRAME, ROBOT, z1_urdf_path
+from namo_bt.robot_model import ARM_JOINTS, ARM_TIP_FRAME, ROBOT, RobotGeometry, z1_urdf_path
 
 TCP_FRAME = "pusher_tcp"
 
@@ -68,13 +68,17 @@ class ArmIK:
     converged (warm-started callers keep refining on the next call), ``axis_gate`` (m) enables the axis
     task only near the position solution, ``axis_weight`` (m/rad) breaks ties when picking the best
     iterate, ``max_step`` (rad) bounds one step, ``rest_q``/``posture_gain`` give the null-space posture.
+    ``mount`` is where the arm base sits in the robot's base frame (the world-frame methods use it; set it
+    to the scene robot's ``arm_mount``, see :func:`namo_bt.robot_model.robot_geometry_for`).
     """
 
     def __init__(self, urdf_path: str | None = None, pad_offset: float = ROBOT.pad_offset,
                  damping: float = 0.02, max_iterations: int = 25, tolerance: float = 1e-3,
                  axis_gain: float = 0.5, axis_weight: float = 0.01, axis_tolerance: float = 0.02,
                  axis_iterations: int = 8, axis_gate: float = 0.03, max_step: float = 0.4,
-                 rest_q: np.ndarray | None = None, posture_gain: float = 0.2) -> None:
+                 rest_q: np.ndarray | None = None, posture_gain: float = 0.2,
+                 mount: tuple[float, float, float] = ROBOT.arm_mount) -> None:
+        self.mount = tuple(float(v) for v in mount)
         model = _reduced_model(str(urdf_path or z1_urdf_path()), float(pad_offset))
         self.model = model
         self.data = model.createData()
@@ -109,7 +113,7 @@ class ArmIK:
 
     def fk_world(self, q: np.ndarray, base: Pose2) -> np.ndarray:
         """TCP position in the world frame for the base at ``base``."""
-        return arm_to_world(base, self.fk(q))
+        return arm_to_world(base, self.fk(q), self.mount)
 
     def clamp(self, q: np.ndarray) -> np.ndarray:
         """``q`` clipped into the joint limits."""
@@ -241,21 +245,22 @@ class ArmIK:
     def solve_world(self, target_world: np.ndarray, base: Pose2, q_seed: np.ndarray,
                     pad_axis_world: np.ndarray | None = None, **kwargs: object) -> IKResult:
         """:meth:`solve` for a world-frame target with the base at ``base``."""
-        target = world_to_arm(base, np.asarray(target_world, dtype=float))
+        target = world_to_arm(base, np.asarray(target_world, dtype=float), self.mount)
         axis = None if pad_axis_world is None else direction_world_to_arm(base, pad_axis_world)
         return self.solve(target, q_seed, axis, **kwargs)  # type: ignore[arg-type]
 
 
-@lru_cache(maxsize=1)
-def _nominal_push_posture() -> tuple[float, ...]:
+@lru_cache(maxsize=8)
+def _nominal_push_posture(target_arm: tuple[float, float, float]) -> tuple[float, ...]:
     solver = ArmIK(max_iterations=400, tolerance=1e-5, axis_iterations=400)
-    target = np.array([ROBOT.push_tcp_forward, 0.0, ROBOT.push_tcp_height]) - np.asarray(ROBOT.arm_mount)
     seed = np.array([0.0, 2.2, -0.8, 0.0, 0.0, 0.0])
-    return tuple(float(v) for v in solver.solve(target, seed, np.array([1.0, 0.0, 0.0])).q)
+    return tuple(float(v) for v in solver.solve(np.array(target_arm), seed, np.array([1.0, 0.0, 0.0])).q)
 
 
-def nominal_push_posture() -> np.ndarray:
+def nominal_push_posture(geometry: RobotGeometry = ROBOT) -> np.ndarray:
     """Joint positions with the TCP at the nominal pushing point (``push_tcp_forward`` ahead of the base
-    centre, ``push_tcp_height`` up) and the pad as level as the joint limits allow: a good IK seed and
-    the arm's pose while pushing."""
-    return np.array(_nominal_push_posture())
+    centre, ``push_tcp_height`` up, for the robot ``geometry``) and the pad as level as the joint limits
+    allow: a good IK seed and the arm's pose while pushing. (A resized robot keeps the pushing point where
+    it is relative to the arm mount, so it gets the same posture.)"""
+    mx, my, mz = geometry.arm_mount
+    return np.array(_nominal_push_posture((geometry.push_tcp_forward - mx, 0.0 - my, geometry.push_tcp_height - mz)))

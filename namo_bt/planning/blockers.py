@@ -26,6 +26,9 @@ from namo_bt.scene import OVERLAP_TOLERANCE, Scene
 DUPLICATE_PATH_TOL = 1.0
 #: Width (m) added around a corridor for the path-conditioned replanning of Eq. 5.
 TUBE_WIDTH = 0.6
+#: Effort bound of one Eq. 5 query: a box whose restoration leaves no route found within it is key
+#: (moving a box that did not strictly need moving costs J_man; missing a key blocker fails the plan).
+KEY_QUERY_EXPANSIONS = 1500
 
 
 @dataclass
@@ -81,11 +84,11 @@ def key_blockers(world: Scene, ref: ReferencePath, nav: NavContext, candidates: 
     keys = []
     for oid in cands:
         restored = world.without_movables([m for m in world.movable_ids if m != oid])
-        if not nav.plan(restored, start, goal, allowed=tube, tag=tag).ok:
+        if not nav.plan(restored, start, goal, allowed=tube, tag=tag, max_expansions=KEY_QUERY_EXPANSIONS).ok:
             keys.append(oid)
     if not keys:
         together = world.without_movables([m for m in world.movable_ids if m not in cands])
-        if not nav.plan(together, start, goal, allowed=tube, tag=tag).ok:
+        if not nav.plan(together, start, goal, allowed=tube, tag=tag, max_expansions=KEY_QUERY_EXPANSIONS).ok:
             keys = list(cands)
     return keys
 
@@ -141,9 +144,16 @@ def infer_blockers(world: Scene, nav: NavContext, max_paths: int = 3,
     """Reference paths with their initial and key blockers filled in (Eq. 4-5)."""
     refs = reference_paths(world, nav, max_paths=max_paths, progress=progress)
     for r in refs:
-        r.initial_blockers = initial_blockers(world, r.corridor, r.path)
-        r.key_blockers = key_blockers(world, r, nav)
-        if progress:
-            progress(f"reference path {r.index + 1}: initial blockers {r.initial_blockers or '-'}, "
-                     f"key blockers {r.key_blockers or '-'}")
+        fill_blockers(world, r, nav, progress)
     return refs
+
+
+def fill_blockers(world: Scene, ref: ReferencePath, nav: NavContext,
+                  progress: Callable[[str], None] | None = None) -> ReferencePath:
+    """Fill in the initial (Eq. 4) and key (Eq. 5) blockers of one reference path."""
+    ref.initial_blockers = initial_blockers(world, ref.corridor, ref.path)
+    ref.key_blockers = key_blockers(world, ref, nav)
+    if progress:
+        progress(f"reference path {ref.index + 1}: initial blockers {ref.initial_blockers or '-'}, "
+                 f"key blockers {ref.key_blockers or '-'}")
+    return ref

@@ -25,7 +25,6 @@ from namo_bt.llm.context import FailureContext, build_failure_context
 from namo_bt.llm.geometric import GeometricReasoner
 from namo_bt.llm.openai_provider import LLMConfig, OpenAIReasoner
 from namo_bt.llm.reasoner import DependencyHypothesis, Reasoner, ReasonerError
-from namo_bt.robot_model import ROBOT
 from namo_bt.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -279,7 +278,7 @@ def manipulation_space(world: Scene, obstacle_id: str, relocation_kwargs: Mappin
     params = (relocation_kwargs or {}).get("params")
     push = getattr(params, "push", None)
     standoff = getattr(push, "standoff", DEFAULT_STANDOFF)
-    pusher_reach = getattr(getattr(push, "pusher", None), "reach", ROBOT.push_tcp_forward)
+    pusher_reach = getattr(getattr(push, "pusher", None), "reach", world.robot.geometry.push_tcp_forward)
     reach = pusher_reach + standoff + world.robot.footprint[0] / 2.0 + world.planner.safety_margin
     return box.polygon.buffer(reach, join_style="mitre")
 

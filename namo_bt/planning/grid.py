@@ -23,6 +23,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from namo_bt.geometry import Pose2, wrap_angle
+from namo_bt.planning.exact import ExactObstacles
 
 #: Overlap smaller than this (m) counts as touching, not colliding.
 EPS = 1e-9
@@ -67,6 +68,17 @@ def footprint_shape(footprint: tuple[float, float], margin: float) -> FootprintS
     return FootprintShape(a, b, offsets, radius, inner, a >= b, np.concatenate([offsets, inner]))
 
 
+@dataclass(frozen=True)
+class Stamp:
+    """One polygon's cells in a grid: the block at row ``i0``, column ``j0`` it overlaps (``hit``) and lies
+    entirely over (``core``)."""
+
+    i0: int
+    j0: int
+    hit: np.ndarray
+    core: np.ndarray
+
+
 @dataclass(eq=False)
 class OccupancyGrid:
     """Boolean occupancy on a regular grid; row ``i`` covers y in [ymin + i*res, ymin + (i+1)*res).
@@ -78,6 +90,10 @@ class OccupancyGrid:
     bounds: tuple[float, float, float, float]
     resolution: float
     occupied: np.ndarray
+    #: the real polygons behind the cells: poses the cells cannot prove free are decided on them
+    exact: ExactObstacles | None = None
+    #: cells entirely inside an obstacle (only with ``exact``): a footprint overlapping one surely collides
+    core: np.ndarray | None = None
     _pad: np.ndarray | None = field(default=None, init=False, repr=False)
     _dist: np.ndarray | None = field(default=None, init=False, repr=False)
     _shapes: dict = field(default_factory=dict, init=False, repr=False)
@@ -89,6 +105,8 @@ class OccupancyGrid:
             raise ValueError("occupied must be a 2-D (ny, nx) array")
         if self.resolution <= 0:
             raise ValueError("resolution must be positive")
+        if self.exact is not None and self.core is None:
+            self.core = np.zeros_like(self.occupied)
 
     # --- construction ------------------------------------------------------------------------------
     @staticmethod
@@ -113,7 +131,10 @@ class OccupancyGrid:
     @classmethod
     def from_polygons(cls, bounds, polygons: Iterable[BaseGeometry], resolution: float = 0.05) -> OccupancyGrid:
         """Rasterise polygons: a cell is occupied when a polygon overlaps it with positive area."""
+        polygons = list(polygons)
         grid = cls.empty(bounds, resolution)
+        grid.exact = ExactObstacles.of(grid.bounds, polygons)
+        grid.core = np.zeros_like(grid.occupied)
         for poly in polygons:
             grid._rasterize(poly)
         return grid
@@ -128,20 +149,35 @@ class OccupancyGrid:
 
     def with_polygons(self, polygons: Iterable[BaseGeometry]) -> OccupancyGrid:
         """A copy with more polygons marked occupied (cheap way to add boxes to a fixed-obstacle grid)."""
-        grid = OccupancyGrid(self.bounds, self.resolution, self.occupied.copy())
+        polygons = list(polygons)
+        exact = None if self.exact is None else self.exact.with_polygons(polygons)
+        core = None if self.core is None else self.core.copy()
+        grid = OccupancyGrid(self.bounds, self.resolution, self.occupied.copy(), exact, core)
         for poly in polygons:
             grid._rasterize(poly)
         return grid
 
-    def _rasterize(self, geom: BaseGeometry) -> None:
+    def fresh_copy(self) -> OccupancyGrid:
+        """The same grid without any cached derived data (to time or repeat queries from scratch)."""
+        core = None if self.core is None else self.core.copy()
+        return OccupancyGrid(self.bounds, self.resolution, self.occupied.copy(), self.exact, core)
+
+    def with_mask(self, mask: np.ndarray, polygons: Sequence[BaseGeometry] = (),
+                  allowed: Polygon | None = None) -> OccupancyGrid:
+        """A copy with the cells of ``mask`` blocked, where ``mask`` rasterises ``polygons`` and the outside
+        of ``allowed`` (the exact obstacles get the same additions)."""
+        exact = None if self.exact is None else self.exact.with_polygons(polygons).restricted_to(allowed)
+        core = None if self.core is None else self.core | mask    # planner-made regions: surely blocked
+        return OccupancyGrid(self.bounds, self.resolution, self.occupied | mask, exact, core)
+
+    def stamps(self, geom: BaseGeometry) -> list[Stamp]:
+        """The cells ``geom`` overlaps (and lies entirely over), as stamps to OR into grids of this shape."""
         if geom is None or geom.is_empty:
-            return
+            return []
         if geom.geom_type in ("MultiPolygon", "GeometryCollection"):
-            for g in geom.geoms:
-                self._rasterize(g)
-            return
+            return [st for g in geom.geoms for st in self.stamps(g)]
         if geom.geom_type != "Polygon":
-            return
+            return []
         xmin, ymin, _, _ = self.bounds
         ny, nx = self.occupied.shape
         res = self.resolution
@@ -151,15 +187,36 @@ class OccupancyGrid:
         i0 = max(0, math.floor((gy0 - ymin) / res))
         i1 = min(ny - 1, math.floor((gy1 - ymin) / res))
         if j1 < j0 or i1 < i0:
-            return
+            return []
         jj, ii = np.meshgrid(np.arange(j0, j1 + 1), np.arange(i0, i1 + 1))
         cx = xmin + (jj + 0.5) * res
         cy = ymin + (ii + 0.5) * res
         hit = _cells_overlap_polygon(geom, cx, cy, res / 2.0)
-        self.occupied[i0:i1 + 1, j0:j1 + 1] |= hit
+        core = _cells_inside_polygon(geom, cx, cy, res / 2.0) & hit
+        return [Stamp(i0, j0, hit, core)]
+
+    def with_stamps(self, stamps: Iterable[Stamp], polygons: Sequence[BaseGeometry]) -> OccupancyGrid:
+        """A copy with the cells of ``stamps`` (made by :meth:`stamps` of ``polygons``) occupied: adding
+        cached boxes to a fixed-obstacle grid without rasterising them again."""
+        exact = None if self.exact is None else self.exact.with_polygons(polygons)
+        core = None if self.core is None else self.core.copy()
+        grid = OccupancyGrid(self.bounds, self.resolution, self.occupied.copy(), exact, core)
+        for st in stamps:
+            grid._apply(st)
+        return grid
+
+    def _apply(self, st: Stamp) -> None:
+        h, w = st.hit.shape
+        self.occupied[st.i0:st.i0 + h, st.j0:st.j0 + w] |= st.hit
+        if self.core is not None:
+            self.core[st.i0:st.i0 + h, st.j0:st.j0 + w] |= st.core
         self._pad = None
         self._dist = None
         self.cache.clear()
+
+    def _rasterize(self, geom: BaseGeometry) -> None:
+        for st in self.stamps(geom):
+            self._apply(st)
 
     # --- caches ------------------------------------------------------------------------------------
     @property
@@ -179,6 +236,17 @@ class OccupancyGrid:
         if self._dist is None:
             self._dist = ndimage.distance_transform_edt(~self.padded) * self.resolution
         return self._dist
+
+    @property
+    def core_distance(self) -> np.ndarray:
+        """Padded distance (m) from each cell centre to the nearest cell surely inside an obstacle (the
+        occupied cells themselves on a grid without polygons; outside the bounds counts as inside)."""
+        if self.core is None:
+            return self.distance
+        d = self.cache.get("_core_dist")
+        if d is None:
+            d = self.cache["_core_dist"] = ndimage.distance_transform_edt(~self._padded_core()) * self.resolution
+        return d
 
     def shape_for(self, footprint: tuple[float, float], margin: float) -> FootprintShape:
         key = (float(footprint[0]), float(footprint[1]), float(margin))
@@ -215,53 +283,81 @@ class OccupancyGrid:
 
     def poses_free(self, poses: np.ndarray, footprint, margin) -> np.ndarray:
         """Vectorised :meth:`footprint_free` for an (N, 3) array of x, y, yaw; returns (N,) bool."""
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         cls = self._classify(poses, footprint, margin)
         if cls is None:
             return np.zeros(0, dtype=bool)
-        free, todo, x, y, c, s, shp = cls
+        free, todo, _, x, y, c, s, shp = cls
         if len(todo):
-            free[todo] = self._exact_free(x[todo], y[todo], c[todo], s[todo], shp)
+            free[todo] = self._decide(poses[todo], x[todo], y[todo], c[todo], s[todo], shp)
         return free
 
     def all_free(self, poses: np.ndarray, footprint, margin) -> bool:
         """True when every pose is free; stops early (no exact checks) once the filter finds a blocked one."""
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         cls = self._classify(poses, footprint, margin, stop_on_blocked=True)
         if cls is None:
             return True
-        free, todo, x, y, c, s, shp = cls
+        free, todo, _, x, y, c, s, shp = cls
         if free is False:
             return False
         chunk = 64
         for k in range(0, len(todo), chunk):
             part = todo[k:k + chunk]
-            if not self._exact_free(x[part], y[part], c[part], s[part], shp).all():
+            if not self._decide(poses[part], x[part], y[part], c[part], s[part], shp).all():
                 return False
         return True
 
+    def _padded_core(self) -> np.ndarray:
+        pad = self.cache.get("_core_pad")
+        if pad is None:
+            pad = self.cache["_core_pad"] = np.pad(self.core, 1, constant_values=True)
+        return pad
+
+    def _decide(self, poses, x, y, c, s, shp: FootprintShape) -> np.ndarray:
+        """Free/blocked for poses the distance filter left open: with polygons, on the polygons themselves
+        (an STRtree query is cheaper than the per-cell test of a large footprint); without, the exact
+        square-vs-rectangle test against the occupied cells."""
+        if self.exact is not None:
+            return self.exact.rects_free(poses, shp.half_length, shp.half_width)
+        free = ~self.padded[self.cell_index(x, y)]
+        if free.any():
+            free[free] = self._exact_free(x[free], y[free], c[free], s[free], shp)
+        return free
+
     def _classify(self, poses, footprint, margin, stop_on_blocked: bool = False):
-        """Distance-filter pass: (free so far, indices needing the exact test, x, y, cos, sin, shape)."""
-        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        """Distance-filter pass: (free so far, indices left open, certainly blocked, x, y, cos, sin,
+        shape); with ``stop_on_blocked``, ``(False, ...)`` as soon as one pose is certainly blocked.
+
+        Free: discs covering the footprint clear of occupied cells. Blocked: an inscribed disc on the
+        footprint's axis reaches a cell that is surely inside an obstacle (a core cell; without polygons
+        every occupied cell is one).
+        """
         n = len(poses)
         if n == 0:
             return None
+        stop = (False,) + (None,) * 7
         shp = self.shape_for(footprint, margin)
         flat_dist, width, offset = self._lookup(shp.corner_radius)
+        core_dist = self._lookup(shp.corner_radius, core=True)[0] if self.core is not None else flat_dist
         xmin, ymin, xmax, ymax = self.bounds
         x, y, yaw = poses[:, 0], poses[:, 1], poses[:, 2]
         inside = (x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)
         all_inside = bool(inside.all())
         if not all_inside:
             if stop_on_blocked:
-                return False, None, None, None, None, None, None
+                return stop
             x = np.where(inside, x, xmin)
             y = np.where(inside, y, ymin)
         inv = 1.0 / self.resolution
         res = self.resolution
+        # a core centre closer than this to a point of the footprint's axis lies inside the footprint
+        sure = shp.minor - res / SQRT2 - EPS
         if stop_on_blocked and n > 8:
             # quick reject: a footprint centre closer to an obstacle than half the short side is blocked
-            d0 = flat_dist[((y - ymin) * inv + offset).astype(np.intp) * width + ((x - xmin) * inv + offset).astype(np.intp)]
-            if bool(np.any(d0 < shp.minor - res / SQRT2 - EPS)):
-                return False, None, None, None, None, None, None
+            d0 = core_dist[((y - ymin) * inv + offset).astype(np.intp) * width + ((x - xmin) * inv + offset).astype(np.intp)]
+            if bool(np.any(d0 < sure)):
+                return stop
         c, s = np.cos(yaw), np.sin(yaw)
         if shp.major_is_heading:
             ax, ay = c * inv, s * inv
@@ -270,37 +366,48 @@ class OccupancyGrid:
         offs = shp.all_offsets
         fx = ((x - xmin) * inv + offset)[:, None] + offs[None, :] * ax[:, None]
         fy = ((y - ymin) * inv + offset)[:, None] + offs[None, :] * ay[:, None]
-        d = flat_dist[fy.astype(np.intp) * width + fx.astype(np.intp)]
+        flat = fy.astype(np.intp) * width + fx.astype(np.intp)
         k = len(shp.disc_offsets)
-        free = np.all(d[:, :k] >= shp.disc_radius + SQRT2 * res, axis=1)
-        blocked = np.any(d[:, k:] < shp.minor - res / SQRT2 - EPS, axis=1)
+        free = np.all(flat_dist[flat[:, :k]] >= shp.disc_radius + SQRT2 * res, axis=1)
+        blocked = np.any(core_dist[flat[:, k:]] < sure, axis=1)
         if stop_on_blocked and blocked.any():
-            return False, None, None, None, None, None, None
+            return stop
         if all_inside:
             todo = np.nonzero(~(free | blocked))[0]
         else:
             free &= inside
-            todo = np.nonzero(~(free | blocked) & inside)[0]
-        return free, todo, x, y, c, s, shp
+            blocked |= ~inside
+            todo = np.nonzero(~(free | blocked))[0]
+        return free, todo, blocked, x, y, c, s, shp
 
-    def _lookup(self, reach: float) -> tuple[np.ndarray, int, float]:
-        """Flattened distance field padded so that points within ``reach`` of the bounds index safely."""
+    def _lookup(self, reach: float, core: bool = False) -> tuple[np.ndarray, int, float]:
+        """Flattened distance field (to occupied cells, or with ``core`` to cells surely inside obstacles)
+        padded so that points within ``reach`` of the bounds index safely. Both fields are always padded
+        alike, so one index serves both."""
         need = math.ceil(reach / self.resolution) + 2
         lut = self.cache.get("_lookup")
         if lut is None or lut[3] < need:
             big = np.pad(self.distance, need, constant_values=0.0)
             lut = self.cache["_lookup"] = (big.ravel(), big.shape[1], float(need + 1), need)
-        return lut[0], lut[1], lut[2]
+            self.cache.pop("_lookup_core", None)
+        if not core:
+            return lut[0], lut[1], lut[2]
+        flat = self.cache.get("_lookup_core")
+        if flat is None:
+            flat = self.cache["_lookup_core"] = np.pad(self.core_distance, lut[3], constant_values=0.0).ravel()
+        return flat, lut[1], lut[2]
 
-    def _boundary(self, reach: float) -> tuple[np.ndarray, int, int]:
-        """Flattened mask of occupied cells (outside included) that touch a free cell, padded for reach."""
+    def _boundary(self, reach: float, core: bool = False) -> tuple[np.ndarray, int, int]:
+        """Flattened mask of occupied cells (outside included; with ``core`` the cells surely inside an
+        obstacle) that touch a cell that is not, padded for reach."""
         need = math.ceil(reach / self.resolution) + 2
-        entry = self.cache.get("_boundary")
+        key = "_boundary_core" if core and self.core is not None else "_boundary"
+        entry = self.cache.get(key)
         if entry is None or entry[2] < need:
-            pad = self.padded
+            pad = self._padded_core() if key == "_boundary_core" else self.padded
             near_free = ndimage.binary_dilation(~pad, structure=np.ones((3, 3), dtype=bool))
             big = np.pad(pad & near_free, need, constant_values=False)
-            entry = self.cache["_boundary"] = (big.ravel(), big.shape[1], need)
+            entry = self.cache[key] = (big.ravel(), big.shape[1], need)
         return entry
 
     def _window(self, shp: FootprintShape, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -317,13 +424,14 @@ class OccupancyGrid:
         return win
 
     def _exact_free(self, x: np.ndarray, y: np.ndarray, c: np.ndarray, s: np.ndarray,
-                    shp: FootprintShape) -> np.ndarray:
-        """Exact square-vs-rotated-rectangle test for poses whose centre lies in a free cell.
+                    shp: FootprintShape, core: bool = False) -> np.ndarray:
+        """Exact square-vs-rotated-rectangle test for poses whose centre lies in a free cell (with
+        ``core``: in a cell not surely inside an obstacle), against the occupied (core) cells.
 
         Such a footprint overlaps an occupied cell iff it overlaps an occupied cell next to a free one,
         so only those boundary cells in a window around the footprint are tested (separating axes).
         """
-        bflat, width, pad = self._boundary(shp.corner_radius + 2 * self.resolution)
+        bflat, width, pad = self._boundary(shp.corner_radius + 2 * self.resolution, core)
         di, dj, dflat = self._window(shp, width)
         m = len(x)
         res = self.resolution
@@ -361,11 +469,12 @@ class OccupancyGrid:
     def clearance_free_mask(self, radius: float) -> np.ndarray:
         """Unpadded (ny, nx) mask of cells that may hold a point with clearance >= ``radius`` (superset).
 
-        For p in cell c (centre c, half size h) and the nearest occupied centre q: the occupied square
-        around q contains the disc of radius h, so clearance(p) <= |p - c| + |c - q| - h <= D_c + h(sqrt2 - 1).
+        For p in cell c (centre c, half size h) and the nearest core centre q (a cell surely inside an
+        obstacle: every occupied cell on a grid without polygons): the square around q lies inside the
+        obstacle and contains the disc of radius h, so clearance(p) <= |p - c| + |c - q| - h <= D_c + h(sqrt2 - 1).
         """
         h = self.resolution / 2.0
-        return (self.distance + h * (SQRT2 - 1.0) >= radius - EPS)[1:-1, 1:-1]
+        return (self.core_distance + h * (SQRT2 - 1.0) >= radius - EPS)[1:-1, 1:-1]
 
 
 def centre_connected(grid: OccupancyGrid, a: Pose2, b: Pose2, radius: float) -> bool:
@@ -395,6 +504,19 @@ def densify_poses(path: Sequence[Pose2], max_step: float, max_rot: float) -> np.
         seg = np.stack([x0 + (x1 - x0) * f, y0 + (y1 - y0) * f, t0 + dyaw * f], axis=1)
         out.append(seg)
     return np.concatenate(out)
+
+
+def _cells_inside_polygon(poly: Polygon, cx: np.ndarray, cy: np.ndarray, h: float) -> np.ndarray:
+    """Which axis-aligned squares (centres cx, cy, half size h) lie entirely inside ``poly`` (up to
+    rounding: a polygon edge on a cell edge, as 4.4 vs 88 x 0.05, keeps that cell inside)."""
+    hull = poly.convex_hull
+    grown = poly.buffer(1e-9, join_style="mitre")
+    if len(poly.interiors) == 0 and abs(hull.area - poly.area) <= 1e-12 * max(1.0, poly.area):
+        inside = np.ones(cx.shape, dtype=bool)
+        for sx, sy in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
+            inside &= shapely.intersects_xy(grown, cx + sx * h, cy + sy * h)
+        return inside
+    return shapely.covers(grown, shapely.box(cx - h, cy - h, cx + h, cy + h))
 
 
 def _cells_overlap_polygon(poly: Polygon, cx: np.ndarray, cy: np.ndarray, h: float) -> np.ndarray:

@@ -536,7 +536,8 @@ def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint:
                 cfg = replace(cfg, max_expansions=min(cfg.max_expansions, left) if cfg.max_expansions else left)
             # the pose-space proof (~0.1-0.3 s per grid) only where a dead end is likely: the previous pass
             # ran out of lattice, not of budget (a capped pass gets the proof at the end)
-            if k > 0 and status == "no_path" and not pose_space_connected(grid, start, goal, footprint, margin):
+            if (k > 0 and status == "no_path" and budget is None
+                    and not pose_space_connected(grid, start, goal, footprint, margin)):
                 return SearchOutcome("no_path", expansions=planner.expansions, reason=NO_POSE_PATH)
             status, verts, motions = planner.search(cfg)
             if status == "ok":
@@ -546,7 +547,8 @@ def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint:
                 return SearchOutcome("no_path", expansions=planner.expansions,
                                      reason="the goal is not reachable: no free corridor wide enough for "
                                             "the footprint connects start and goal")
-        if status == "capped" and not pose_space_connected(grid, start, goal, footprint, margin):
+        # an effort-bounded (local) query gets no whole-map proof: its caller only asks "within this effort?"
+        if status == "capped" and budget is None and not pose_space_connected(grid, start, goal, footprint, margin):
             return SearchOutcome("no_path", expansions=planner.expansions, reason=NO_POSE_PATH)
         if status == "capped":
             return SearchOutcome("timeout", expansions=planner.expansions,

@@ -38,7 +38,7 @@ from typing import Any
 from shapely.geometry import Polygon
 
 from namo_bt.geometry import Pose2
-from namo_bt.planning.blockers import ReferencePath, infer_blockers
+from namo_bt.planning.blockers import ReferencePath, fill_blockers, reference_paths
 from namo_bt.planning.box_raster import densify, path_length
 from namo_bt.planning.relocation import Relocation, RelocationParams, RelocationResult, plan_relocation
 from namo_bt.planning.world_nav import NavContext
@@ -112,7 +112,7 @@ class NamoPlan:
         return None if self.selected is None else self.hypotheses[self.selected]
 
     def to_json(self) -> dict:
-        """The DESIGN.md plan document; a ``pusher`` entry is added when it is not the default ``lcr``."""
+        """The plan document (README: `namo-bt plan --json`); a ``pusher`` entry is added when it is not the default ``lcr``."""
         out: dict[str, Any] = {
             "scene": self.scene.name,
             "selected": self.selected,
@@ -171,8 +171,10 @@ class _BlockerSequencer:
 
     def __init__(self, scene: Scene, ref: ReferencePath, blockers: list[str], nav: NavContext,
                  params: RelocationParams, expander: Expander | None, progress: Progress | None,
-                 max_options: int = 2):
+                 max_options: int = 2, budget: float = math.inf):
         self.scene = scene
+        #: J_man the whole sequence may cost and still beat the best plan in hand
+        self.budget = budget
         self.ref = ref
         self.blockers = blockers
         self.nav = nav
@@ -203,10 +205,11 @@ class _BlockerSequencer:
         oid = self.blockers[i]
         remaining = self.blockers[i + 1:]
         kwargs = dict(protect=self.protect, ignore=remaining, params=self.params, nav=self.nav)
-        res = plan_relocation(world, oid, robot, goal, progress=self.progress, **kwargs)
+        bound = self.budget - sum(r.J_man for r in done)
+        res = plan_relocation(world, oid, robot, goal, progress=self.progress, cost_bound=bound, **kwargs)
         branches: list[tuple[Scene, list[Relocation], list[str], list[tuple[str, str]], Relocation]] = [
             (world, [], [], [], r) for r in res.alternatives[: self.max_options]]
-        if not branches and self.expander is not None:
+        if not branches and self.expander is not None and not res.bounded:   # auxiliaries only add cost
             if self.progress:
                 self.progress(f"relocate {oid}: direct relocation failed; dependency expansion")
             context = {"robot_pose": robot, "next_goal": goal, "key_blockers": list(self.blockers),
@@ -225,6 +228,10 @@ class _BlockerSequencer:
                             for r in res2.alternatives[: self.max_options]]
                 if not branches:
                     res = res2
+        if not branches and res.bounded and not res.alternatives:
+            self._fail(_SequenceFailure(f"no relocation of {oid} lets this hypothesis beat the best plan in hand "
+                                        f"(J_man budget {bound:.2f})", oid, res))
+            return None
         if not branches:
             kinds: dict[str, int] = {}
             for rej in res.rejected:
@@ -242,14 +249,38 @@ class _BlockerSequencer:
         return None
 
 
+#: Reference routes are planned by a lattice search, not exactly shortest: a route in any world with the
+#: movables back may be this much shorter than the reference route it follows.
+ROUTE_BOUND_FACTOR = 0.9
+
+
+def hypothesis_lower_bound(scene: Scene, ref: ReferencePath) -> float:
+    """A lower bound on J_total of any NAMO plan along ``ref``: w_nav x its route (the movables removed give
+    the shortest world; ROUTE_BOUND_FACTOR for the lattice planner's slack). Used to skip hypotheses that
+    cannot beat a plan already in hand."""
+    return scene.planner.w_nav * ROUTE_BOUND_FACTOR * ref.length
+
+
+def _no_namo_reason(scene: Scene, nav: NavContext, refs: list[ReferencePath]) -> str:
+    """Why no NAMO hypothesis exists, naming the real cause."""
+    if refs:
+        return "no key blockers found on any reference path"
+    bare = nav.plan(scene.without_movables(), scene.robot.start, scene.robot.goal)
+    why = bare.reason or bare.status
+    return f"no route even with all movables removed ({why})"
+
+
 def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, expander: Expander | None = None,
               progress: Progress | None = None, max_reference_paths: int = 3,
               params: RelocationParams | None = None, nav_time_limit: float = 30.0,
-              pusher: str | Pusher | None = None) -> NamoPlan:
+              pusher: str | Pusher | None = None, prune: bool = True) -> NamoPlan:
     """Plan a NAMO mission: all hypotheses of Eq. 2 and the selection of Eq. 3 (see module docstring).
 
     ``pusher`` (``lcr`` | ``center`` | ``body`` or a :class:`~namo_bt.pushers.Pusher`) replaces the pusher of
     ``params`` (default: that of ``params``, i.e. L/C/R arm contact).
+
+    ``prune``: skip hypotheses, and stop relocation searches, whose lower bound on J_total cannot beat the
+    best plan found so far (``False`` expands everything, e.g. to check that pruning changes no selection).
 
     Every search is bounded by effort (expansion budgets), so the plan depends only on the scene, planner
     and seed; ``nav_time_limit`` (s) is only a safety net per navigation query (reported as ``timeout``).
@@ -257,6 +288,7 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
     t0 = time.perf_counter()
     nav = NavContext(planner=planner, seed=seed, time_limit=nav_time_limit)
     params = (params or RelocationParams()).for_pusher(pusher)
+    params = params.for_pusher(params.pusher.on(scene.robot.geometry))   # the scene's robot pushes
     pl = scene.planner
     start, goal = scene.robot.start, scene.robot.goal
     say = progress or (lambda _msg: None)
@@ -275,10 +307,16 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
         hyps.append(Hypothesis("navigation-only", "navigation-only", False, reason=reason, J_man=0.0))
 
     say("reference paths with all movables removed")
-    refs = infer_blockers(scene, nav, max_paths=max_reference_paths, progress=say)
+    refs = reference_paths(scene, nav, max_paths=max_reference_paths, progress=say)
     seen: set[frozenset[str]] = set()
     namo_hyps: list[Hypothesis] = []
+    best = hyps[0].J_total if nav_only.ok else math.inf
     for ref in refs:
+        bound = hypothesis_lower_bound(scene, ref)
+        if prune and bound >= best:
+            say(f"reference path {ref.index + 1}: not expanded (lower bound {bound:.2f} >= best J_total {best:.2f})")
+            continue
+        fill_blockers(scene, ref, nav, say)
         if not ref.key_blockers:
             continue
         key = frozenset(ref.key_blockers)
@@ -286,7 +324,9 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
             continue
         seen.add(key)
         say(f"NAMO on reference path {ref.index + 1}: blockers {', '.join(ref.key_blockers)}")
-        seq = _BlockerSequencer(scene, ref, list(ref.key_blockers), nav, params, expander, say).run()
+        budget = (best - bound) / pl.w_man if prune and pl.w_man > 0 else math.inf
+        seq = _BlockerSequencer(scene, ref, list(ref.key_blockers), nav, params, expander, say,
+                                budget=budget).run()
         if isinstance(seq, _SequenceFailure):
             namo_hyps.append(Hypothesis("NAMO", "namo", False, reason=seq.reason, blockers=list(ref.key_blockers),
                                         initial_blockers=list(ref.initial_blockers), reference=ref))
@@ -294,15 +334,14 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
         route = densify(seq.route, ROUTE_STEP, ROUTE_TURN)
         j_nav = path_length(route)
         j_man = sum(r.J_man for r in seq.relocations)
+        best = min(best, pl.w_nav * j_nav + pl.w_man * j_man)
         namo_hyps.append(Hypothesis(
             "NAMO", "namo", True, J_nav=j_nav, J_man=j_man, J_total=pl.w_nav * j_nav + pl.w_man * j_man,
             route=route, blockers=list(ref.key_blockers), auxiliary=seq.auxiliary, dependencies=seq.dependencies,
             relocations=seq.relocations, initial_blockers=list(ref.initial_blockers), reference=ref,
             world_after=seq.world))
     if not namo_hyps and not nav_only.ok:
-        reason = "no reference path even with all movables removed" if not refs else \
-            "no key blockers found on any reference path"
-        namo_hyps.append(Hypothesis("NAMO", "namo", False, reason=reason))
+        namo_hyps.append(Hypothesis("NAMO", "namo", False, reason=_no_namo_reason(scene, nav, refs)))
     if len(namo_hyps) > 1:
         for k, h in enumerate(namo_hyps):
             h.label = f"NAMO-{chr(ord('A') + k)}" if k < 26 else f"NAMO-{k + 1}"

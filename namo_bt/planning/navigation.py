@@ -66,6 +66,50 @@ def poses_from_array(arr: np.ndarray) -> list[Pose2]:
 def plan_path(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float], margin: float, *,
               planner: str = "hybrid-astar", time_limit: float = 2.0, seed: int = 0,
               max_expansions: int | None = None) -> NavResult:
+    """Plan a collision-free path from ``start`` to exactly ``goal`` (see :func:`plan_between`).
+
+    A start or goal that is collision-free but inside the margin is left (entered) along the short
+    margin-relaxed motion of :func:`~namo_bt.planning.escape.escape_path`; the rest keeps the margin.
+    """
+    if planner not in PLANNERS:
+        raise ValueError(f"unknown planner '{planner}' (choose from {', '.join(PLANNERS)})")
+    from namo_bt.planning.escape import STUCK_TOLERANCE
+
+    lead, start_used = _relaxed_end(grid, start, footprint, margin, STUCK_TOLERANCE)
+    tail, goal_used = _relaxed_end(grid, goal, footprint, margin, 0.0)
+    if lead is None:
+        return NavResult("invalid_start", planner=planner, reason=_no_way_out("start", start, margin))
+    if tail is None:
+        return NavResult("invalid_goal", planner=planner, reason=_no_way_out("goal", goal, margin))
+    res = plan_between(grid, start_used, goal_used, footprint, margin, planner=planner, time_limit=time_limit,
+                       seed=seed, max_expansions=max_expansions)
+    if not res.ok or (len(lead) == 1 and len(tail) == 1):
+        return res
+    path = lead[:-1] + res.path + tail[::-1][1:]
+    return NavResult("ok", path, path_length(path), res.time_s, planner, res.expansions, res.reason)
+
+
+def _relaxed_end(grid: OccupancyGrid, pose: Pose2, footprint: tuple[float, float], margin: float,
+                 tolerance: float) -> tuple[list[Pose2] | None, Pose2]:
+    """([pose], pose) when ``pose`` keeps the margin (or is in collision: the planner reports that);
+    (escape motion, its end) when it is inside the margin or overlaps by at most ``tolerance`` m;
+    (None, pose) when no motion leads out."""
+    from namo_bt.planning.escape import escape_path, inside_margin
+
+    if not inside_margin(grid, pose, footprint, margin, tolerance):
+        return [pose], pose
+    way = escape_path(grid, pose, footprint, margin, tolerance)
+    return (None, pose) if way is None else (way, way[-1])
+
+
+def _no_way_out(label: str, pose: Pose2, margin: float) -> str:
+    return (f"{label} pose {pose.as_deg_list()} is collision-free but inside the {margin:g} m safety margin, "
+            "and no short turn-and-drive motion leads out of it")
+
+
+def plan_between(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float], margin: float,
+                 *, planner: str = "hybrid-astar", time_limit: float = 2.0, seed: int = 0,
+                 max_expansions: int | None = None) -> NavResult:
     """Plan a collision-free path from ``start`` to exactly ``goal`` for the footprint grown by ``margin``.
 
     Hybrid A* is bounded by expansion budgets (default: its passes' own; ``max_expansions`` caps them all),
@@ -141,7 +185,7 @@ def time_queries(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tupl
     cpu: list[float] = []
     res = None
     for _ in range(max(1, repeats)):
-        g = OccupancyGrid(grid.bounds, grid.resolution, grid.occupied.copy()) if fresh_grid else grid
+        g = grid.fresh_copy() if fresh_grid else grid
         t0, c0 = time.perf_counter(), time.process_time()
         res = plan_path(g, start, goal, footprint, margin, planner=planner, time_limit=time_limit, seed=seed)
         times.append(time.perf_counter() - t0)

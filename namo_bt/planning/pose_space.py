@@ -2,7 +2,8 @@
 
 The inscribed-disc test (:func:`~namo_bt.planning.grid.centre_connected`) only knows the footprint's width.
 This test also knows its length and heading: configuration cell (i, j, b) (grid cell x heading bin) is
-*possibly free* unless an occupied cell centre lies strictly inside the footprint rectangle at the cell
+*possibly free* unless an occupied cell centre (a cell surely inside an obstacle, when the grid has exact
+polygons: :attr:`~namo_bt.planning.grid.OccupancyGrid.core`) lies strictly inside the footprint rectangle at the cell
 centre and bin heading, shrunk by how far any pose of the cell can move a point of the rectangle
 (half a cell diagonal + corner radius x half a bin). Every free pose lies in a possibly free cell, and a
 continuous motion only passes between neighbouring cells (26-neighbourhood, heading wraps), so start and
@@ -22,6 +23,17 @@ from namo_bt.planning.grid import EPS, OccupancyGrid
 
 #: Heading bins of the configuration-space maps.
 HEADING_BINS = 64
+#: Configuration cells (bins x grid cells) a proof may use: a large map gets fewer (coarser, still sound)
+#: heading bins, so that a 30 x 30 m map costs what a 14 x 9 m one does (~3 M cells, ~15 MB of labels).
+MAX_CONFIG_CELLS = 3_300_000
+
+
+def heading_bins(grid: OccupancyGrid) -> int:
+    """HEADING_BINS, fewer (even, at least 16) when the grid is large (see MAX_CONFIG_CELLS)."""
+    cells = grid.occupied.size
+    if cells * HEADING_BINS <= MAX_CONFIG_CELLS:
+        return HEADING_BINS
+    return max(16, 2 * int(MAX_CONFIG_CELLS / cells / 2))
 
 
 def _dilate(spectrum: np.ndarray, shape: tuple[int, int], kernel: np.ndarray, out_shape: tuple[int, int]
@@ -49,7 +61,9 @@ def possibly_free(grid: OccupancyGrid, footprint: tuple[float, float], margin: f
     out = np.ones((bins, ny, nx), dtype=bool)
     if a > 0 and b > 0:
         r = math.ceil(math.hypot(a, b) / res) + 1
-        occ = np.pad(grid.occupied, r, constant_values=True)     # outside the bounds is blocked
+        # cells surely inside an obstacle (with exact polygons, an occupied cell may be mostly free)
+        sure = grid.core if grid.core is not None else grid.occupied
+        occ = np.pad(sure, r, constant_values=True)     # outside the bounds is blocked
         shape = (occ.shape[0] + 2 * r, occ.shape[1] + 2 * r)
         spectrum = np.fft.rfft2(occ.astype(np.float32), s=shape)
         off = np.arange(-r, r + 1) * res
@@ -97,8 +111,10 @@ def _components(free: np.ndarray) -> np.ndarray:
 
 
 def pose_space_connected(grid: OccupancyGrid, a: Pose2, b: Pose2, footprint: tuple[float, float],
-                         margin: float, bins: int = HEADING_BINS) -> bool:
-    """False only when no collision-free motion can join poses ``a`` and ``b`` (see module docstring)."""
+                         margin: float, bins: int | None = None) -> bool:
+    """False only when no collision-free motion can join poses ``a`` and ``b`` (see module docstring);
+    ``bins`` defaults to :func:`heading_bins` of the grid."""
+    bins = bins or heading_bins(grid)
     key = ("_pose_space_labels", float(footprint[0]), float(footprint[1]), float(margin), bins)
     labels = grid.cache.get(key)
     if labels is None:

@@ -63,7 +63,8 @@ class PushSearchParams:
     standoff: float = 0.3                # pre-contact distance behind the contact pose (m)
     pos_tol: float = 0.08                # goal tolerance (m)
     yaw_tol: float = math.radians(8.0)   # goal tolerance (rad)
-    box_clearance: float = 0.03          # clearance kept between the box and other obstacles (m)
+    box_clearance: float = 0.03          # clearance the raster keeps between the box and obstacles (m)
+    exact_box_clearance: float = 0.005   # ... and the least clearance the exact re-check accepts (m)
     max_expansions: int = 350
     heuristic_weight: float = 3.0
     lattice_xy: float = 0.08
@@ -124,6 +125,27 @@ class ModeTable:
         self.switch_distance = np.hypot(d[..., 0], d[..., 1])
 
 
+def _band(raster: ObstacleRaster, size: Sequence[float], margin: float, cs: RectCSpace, extra: float
+          ) -> RectCSpace | None:
+    """Raster map of the rectangle shrunk by everything that makes ``cs`` conservative: the raster's
+    half-cell growth, ``cs``'s own growth (twice: the shrunk map grows too) and ``extra``. A pose blocked
+    even there surely collides; None when the shrunk rectangle would vanish (then every pose is checked)."""
+    shrink = raster.res * math.sqrt(2.0) / 2.0 + 2.0 * cs.grow + extra
+    hl, hw = size[0] / 2.0 + margin - shrink, size[1] / 2.0 + margin - shrink
+    if min(hl, hw) < 0.02:
+        return None
+    return RectCSpace(raster, 2.0 * hl, 2.0 * hw, 0.0)
+
+
+def _exact_in_band(poses: np.ndarray, band: RectCSpace | None, exact) -> np.ndarray:
+    """``exact(poses)`` where the shrunk rectangle is raster-free (the band), False elsewhere."""
+    out = np.zeros(len(poses), dtype=bool)
+    maybe = np.flatnonzero(band.free(poses)) if band is not None else np.arange(len(poses))
+    if len(maybe):
+        out[maybe] = exact(poses[maybe])
+    return out
+
+
 def compose_many(pose: tuple[float, float, float], local: np.ndarray) -> np.ndarray:
     """World poses (N,3) of object-frame poses ``local`` (N,3) for an object at ``pose``."""
     x, y, t = pose
@@ -140,13 +162,13 @@ class PushSearch:
 
     def __init__(self, size: tuple[float, ...], raster: ObstacleRaster, robot_footprint: tuple[float, float],
                  robot_margin: float, alpha: float, beta: float, gamma: float,
-                 params: PushSearchParams | None = None, exact_grid: OccupancyGrid | None = None):
+                 params: PushSearchParams | None = None, exact: OccupancyGrid | None = None):
         self.size = size
-        #: optional exact occupancy grid of the same obstacles: robot poses the (conservative, ~7-10 cm)
-        #: raster rejects are re-checked on it, so contact poses in tight pockets are not lost; the search
-        #: and :meth:`admissible_modes` then use this same predicate. Off by default: it costs ~50% more
-        #: search time, and the relocation planner's ring order then settles for worse nearby targets
-        self.exact_grid = exact_grid
+        #: a grid of the same obstacles backed by their real polygons: box and robot poses the
+        #: (conservative, ~7-10 cm) raster rejects are re-checked on it, so a box that fits a gap with a
+        #: centimetre to spare, or a contact pose in a tight pocket, is not lost (box: with
+        #: ``exact_box_clearance``; robot: with its margin)
+        self.exact = exact
         self.raster = raster
         self.fp = robot_footprint
         self.margin = robot_margin
@@ -155,10 +177,17 @@ class PushSearch:
         self.table = ModeTable(size, self.p.step, self.p.standoff, self.p.pusher)
         self.robot_cs = RectCSpace(raster, robot_footprint[0], robot_footprint[1], robot_margin)
         self.box_cs = RectCSpace(raster, size[0], size[1], self.p.box_clearance)
+        #: the exact re-check only where it can change the answer: poses whose rectangle, shrunk by the
+        #: raster's whole conservatism, is still raster-free (else the real rectangle surely collides)
+        self._robot_band = _band(raster, robot_footprint, robot_margin, self.robot_cs, 0.0)
+        self._box_band = _band(raster, size[:2], self.p.box_clearance, self.box_cs,
+                               self.p.box_clearance - self.p.exact_box_clearance)
         from scipy import ndimage
 
         clear = ndimage.distance_transform_edt(~raster.occ) * raster.res
-        self.box_disc_free = clear > min(size[0], size[1]) / 2.0
+        # optimistic for the heuristic: the raster grows obstacles by up to a cell diagonal
+        slack = 1.5 * raster.res if exact is not None else 0.0
+        self.box_disc_free = clear + slack > min(size[0], size[1]) / 2.0
         self.robot_disc = min(robot_footprint) / 2.0 + robot_margin
         self.robot_disc_free = clear > self.robot_disc
         hl, hw = size[0] / 2.0, size[1] / 2.0
@@ -176,11 +205,15 @@ class PushSearch:
     # --- feasibility of robot configurations ---------------------------------------------------------
     def robot_free(self, poses: np.ndarray) -> np.ndarray:
         free = self.robot_cs.free(poses)
-        if self.exact_grid is not None and not free.all():
+        if self.exact is not None and not free.all():
             poses = np.atleast_2d(poses)
             todo = np.flatnonzero(~free)
-            free[todo] = self.exact_grid.poses_free(poses[todo], self.fp, self.margin)
+            free[todo] = self._exact_robot(poses[todo])
         return free
+
+    def _exact_robot(self, poses: np.ndarray) -> np.ndarray:
+        """Exact verdicts for raster-blocked robot poses (those outside the band stay blocked)."""
+        return _exact_in_band(poses, self._robot_band, lambda p: self.exact.poses_free(p, self.fp, self.margin))
 
     def _robot_free_where_needed(self, poses: np.ndarray, after_needed: np.ndarray,
                                  switch_needed: np.ndarray | None) -> np.ndarray:
@@ -188,7 +221,7 @@ class PushSearch:
         pre-contact before it), with the exact re-check only where the answer matters: modes whose box
         step is free, and for the poses before the step only modes that switch."""
         free = self.robot_cs.free(poses)
-        if self.exact_grid is None or free.all():
+        if self.exact is None or free.all():
             return free
         n = len(after_needed)
         need = np.zeros(len(poses), dtype=bool)
@@ -198,11 +231,17 @@ class PushSearch:
             need[2 * n:] = switch_needed
         todo = np.flatnonzero(need & ~free)
         if len(todo):
-            free[todo] = self.exact_grid.poses_free(poses[todo], self.fp, self.margin)
+            free[todo] = self._exact_robot(poses[todo])
         return free
 
     def box_free(self, poses: np.ndarray) -> np.ndarray:
-        return self.box_cs.free(poses)
+        free = self.box_cs.free(poses)
+        if self.exact is not None and not free.all():
+            poses = np.atleast_2d(poses)
+            todo = np.flatnonzero(~free)
+            free[todo] = _exact_in_band(poses[todo], self._box_band, lambda p: self.exact.poses_free(
+                p, self.size[:2], self.p.exact_box_clearance))
+        return free
 
     def _cell(self, x: float, y: float) -> tuple[int, int]:
         rs = self.raster

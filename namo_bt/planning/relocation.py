@@ -22,8 +22,9 @@ dependency expansion (Eq. 10) can reason about it.
 
 from __future__ import annotations
 
+import heapq
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -33,6 +34,8 @@ from namo_bt.contact import ContactMode, inward_normal, select_face
 from namo_bt.geometry import Pose2, footprint_polygon, wrap_angle
 from namo_bt.planning.blockers import sweep_corridor
 from namo_bt.planning.box_raster import ObstacleRaster, path_length
+from namo_bt.planning.grid import OccupancyGrid
+from namo_bt.planning.placements import CandidateGenerator
 from namo_bt.planning.push_search import (
     PushPlan,
     PushSearch,
@@ -45,26 +48,32 @@ from namo_bt.pushers import Pusher, pusher_capability
 from namo_bt.scene import OVERLAP_TOLERANCE, Scene
 
 REJECTION_KINDS = ("out_of_bounds", "placement_occupied", "in_route_corridor", "push_path_blocked",
-                   "approach_blocked", "switch_unreachable", "no_downstream_path")
+                   "approach_blocked", "switch_unreachable", "no_downstream_path", "over_cost_bound")
 
 
 @dataclass(frozen=True)
 class RelocationParams:
-    ring_radii: tuple[float, ...] = (0.5, 0.8, 1.1, 1.5, 2.0, 2.6, 3.2)
-    ring_spacing: float = 0.35                      # arc distance between candidates on a ring (m)
+    candidate_spacing: float = 0.25                 # lattice spacing of candidate positions (m)
+    level_limits: tuple[float, ...] = (2.0, 5.0, 12.0, 40.0)   # geodesic distance of each level (m)
     yaw_offsets_deg: tuple[float, ...] = (0.0, 25.0, -25.0)
-    max_searches_per_ring: int = 3                  # push searches per ring (best lower bounds first)
-    max_verified: int = 3                           # feasible candidates collected before ranking
-    extra_rings: int = 1                            # rings examined after the first feasible one
+    max_evaluations: int = 12                       # push searches + verifications per relocation
+    max_verified: int = 4                           # feasible candidates collected before ranking
+    failure_radius: float = 0.3                     # skip candidates this near (m) a failed one of its yaw
+    recorded_rejections: int = 300                  # nearest unplaceable candidates recorded (for Eq. 10)
     placement_clearance: float = 0.05               # clearance around a placed box (m)
     push: PushSearchParams = field(default_factory=PushSearchParams)
     nav_time_limit: float = 30.0                    # safety net per sub-query (effort budgets decide)
     switch_retries: int = 1                         # lazy re-searches after an unreachable contact switch
+    switch_expansions: int = 400                    # effort bound of a contact-switch navigation query
 
     @property
     def pusher(self) -> Pusher:
         """The pusher the relocations are planned for (``push.pusher``)."""
         return self.push.pusher
+
+    def alpha_bound(self, world: Scene, distance: float) -> float:
+        """Lower bound on J_man of any target farther than ``distance`` (m) from the box (geodesic)."""
+        return world.planner.alpha * distance
 
     def for_pusher(self, kind: str | Pusher | None) -> RelocationParams:
         """These parameters planning for ``kind`` (a name or capability; None keeps the current one)."""
@@ -124,6 +133,7 @@ class RelocationResult:
     rejected: list[RejectedCandidate] = field(default_factory=list)
     candidates_tried: int = 0
     alternatives: list[Relocation] = field(default_factory=list)   # all verified ones, cheapest first
+    bounded: bool = False            # the search stopped on the caller's cost bound
 
     @property
     def ok(self) -> bool:
@@ -131,23 +141,6 @@ class RelocationResult:
 
 
 # ======================================================================================================
-
-def candidate_targets(box_pose: Pose2, params: RelocationParams, can_turn: bool = True) -> list[list[Pose2]]:
-    """Candidate targets grouped by ring (near first); several yaws per position (only the current one when
-    the pusher cannot turn the box)."""
-    rings = []
-    yaw_offsets = params.yaw_offsets_deg if can_turn else (0.0,)
-    for r in params.ring_radii:
-        n = max(8, int(math.ceil(2 * math.pi * r / params.ring_spacing)))
-        ring = []
-        for j in range(n):
-            phi = box_pose.yaw + 2 * math.pi * j / n
-            for dyaw in yaw_offsets:
-                ring.append(Pose2(box_pose.x + r * math.cos(phi), box_pose.y + r * math.sin(phi),
-                                  wrap_angle(box_pose.yaw + math.radians(dyaw))))
-        rings.append(ring)
-    return rings
-
 
 def segments_of(modes: Sequence[ContactMode]) -> list[tuple[int, int, ContactMode]]:
     """Maximal runs of equal modes: (first step index, end step index (exclusive), mode)."""
@@ -165,6 +158,7 @@ class _Planner:
 
     def __init__(self, world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal: Pose2,
                  protect: Polygon | None, ignore: Sequence[str], params: RelocationParams, nav: NavContext):
+        params = params.for_pusher(params.pusher.on(world.robot.geometry))   # the scene's robot pushes
         self.world = world
         self.oid = obstacle_id
         self.box = world.movable_by_id(obstacle_id)
@@ -186,8 +180,17 @@ class _Planner:
         polys = [p for _, p in self._fixed_polys] + [p for _, p in self._other_polys]
         raster = ObstacleRaster(world.bounds, polys, resolution=0.05)
         pl = world.planner
+        exact_grid = OccupancyGrid.from_polygons(world.bounds, polys, resolution=0.05)
+        self.exact = exact_grid.exact
+        # a box that stands closer to something than the search's clearance (pressed against a wall) may
+        # still slide along it: the least clearance it must keep is never more than it has
+        self.clearance0 = self.current_clearance(polys)
+        clearance = min(params.push.exact_box_clearance, self.clearance0)
+        #: a box may end as near the obstacles as it starts (slid along the wall it stands against)
+        self.placement_clearance = min(params.placement_clearance, self.clearance0)
         self.search = PushSearch(self.box.size, raster, world.robot.footprint, pl.safety_margin,
-                                 pl.alpha, pl.beta, pl.gamma, params.push)
+                                 pl.alpha, pl.beta, pl.gamma, replace(params.push, exact_box_clearance=clearance),
+                                 exact=exact_grid)
         full = ObstacleRaster(world.bounds, polys + [self.box.polygon], resolution=0.05)
         from scipy import ndimage
 
@@ -195,6 +198,14 @@ class _Planner:
         free = ndimage.distance_transform_edt(~full.occ) * full.res > disc
         self.approachable = self.search.approachable_modes(free, robot_pose, self.box.pose)
         self._separation: tuple[str, ...] | None = None
+        #: relocations whose J_man reaches this cannot make the hypothesis beat the best plan in hand
+        self.cost_bound = math.inf
+
+    def current_clearance(self, polys: Sequence[Polygon]) -> float:
+        """Distance (m) from the box to the nearest other obstacle or the map edge (0 when touching)."""
+        poly = self.box.polygon
+        gaps = [poly.distance(p) for p in polys] + [poly.distance(self.bounds_poly.exterior)]
+        return max(0.0, min(gaps, default=1.0) - 1e-6)
 
     def pushable_towards(self, target: Pose2) -> bool:
         """Whether a face the robot can reach first pushes the box roughly towards ``target`` (targets that
@@ -254,7 +265,7 @@ class _Planner:
         poly = self.box.polygon_at(target)
         if not self.bounds_poly.contains(poly):
             return RejectedCandidate(target, "out_of_bounds", (), "box would leave the map")
-        grown = poly.buffer(self.params.placement_clearance, join_style="mitre")
+        grown = poly.buffer(self.placement_clearance, join_style="mitre")
         fixed = self.fixed_hit(grown)
         mov = self.movables_hit(grown)
         if fixed or mov:
@@ -305,11 +316,22 @@ class _Planner:
                                              "no contact mode has room for the robot")
                 return RejectedCandidate(target, "push_path_blocked", self.push_culprits(target),
                                          f"no push path ({found.reason}, {found.expansions} expansions)")
+            bound = self.push_lower_bound(found)
+            if bound >= self.cost_bound:
+                return RejectedCandidate(target, "over_cost_bound", (),
+                                         f"J_man >= {bound:.2f}: cannot beat the best plan (bound {self.cost_bound:.2f})")
             out = self.verify(target, found)
             if isinstance(out, Relocation) or out.kind != "switch_unreachable" or self._failed_switch is None:
                 return out
             banned.append(self._failed_switch)
         return out
+
+    def push_lower_bound(self, plan: PushPlan) -> float:
+        """A lower bound on J_man of a relocation along ``plan``: its object travel and switches, and the
+        straight-line approach to its first pre-contact pose (the real L_r is longer)."""
+        first = self.pusher.contact_pose(plan.poses[0], self.box.size, plan.modes[0], self.params.push.standoff)
+        pl = self.world.planner
+        return pl.alpha * plan.travel + pl.beta * plan.switches + pl.gamma * first.distance_to(self.robot_pose)
 
     def contact_space_culprits(self) -> tuple[str, ...]:
         region = Polygon()
@@ -354,7 +376,7 @@ class _Planner:
             world_q = self.world.with_movable_pose(self.oid, q)
             a = base_pose(q, size, mode_a, standoff)
             b = base_pose(q, size, mode_b, standoff)
-            sw = self.nav.plan(world_q, a, b, time_limit=tl)
+            sw = self.nav.plan(world_q, a, b, time_limit=tl, max_expansions=self.params.switch_expansions)
             if not sw.ok:
                 self._failed_switch = (q.x, q.y, mode_b.face)
                 region = self.robot_region(b, grow=0.5).union(self.robot_region(a, grow=0.5))
@@ -413,52 +435,96 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
                     protect: Polygon | None = None, ignore: Sequence[str] = (),
                     params: RelocationParams | None = None, nav: NavContext | None = None,
                     planner: str = "hybrid-astar", seed: int = 0, exclude_targets: Sequence[Pose2] = (),
-                    progress: Callable[[str], None] | None = None) -> RelocationResult:
+                    progress: Callable[[str], None] | None = None, cost_bound: float = math.inf) -> RelocationResult:
     """Find the cheapest verified relocation of ``obstacle_id`` (Eq. 6-9).
 
     ``robot_pose``: where the robot starts (its approach is part of L_r). ``next_goal``: pose the robot must
     reach afterwards (Phi_nav). ``protect``: region (route corridor) the box must not end in. ``ignore``:
     movables left out of the downstream check (later blockers that will be moved anyway).
-    ``exclude_targets``: targets already tried by a caller that backtracks.
+    ``exclude_targets``: targets already tried by a caller that backtracks. ``cost_bound``: relocations
+    with J_man at or above it are useless to the caller (they cannot beat its best plan): candidates whose
+    lower bound reaches it are not evaluated.
     """
     params = params or RelocationParams()
     nav = nav or NavContext(planner=planner, seed=seed)
     pl = _Planner(world, obstacle_id, robot_pose, next_goal, protect, ignore, params, nav)
+    pl.cost_bound = cost_bound
+    gen = CandidateGenerator(pl.search, pl.box, robot_pose, pl.approachable, pl.exact, world.bounds,
+                             spacing=params.candidate_spacing, yaw_offsets=params.yaw_offsets_deg,
+                             clearance=pl.placement_clearance, protect=protect)
     rejected: list[RejectedCandidate] = []
     feasible: list[Relocation] = []
+    failed: list[Pose2] = []
     tried = 0
-    first_ok_ring = None
-    for ring_index, ring in enumerate(candidate_targets(pl.box.pose, params, pl.search.can_turn)):
-        if first_ok_ring is not None and ring_index > first_ok_ring + params.extra_rings:
+    bounded = False
+    for lb, t in _best_first(gen, params.level_limits, world.planner.alpha, progress, obstacle_id):
+        if lb >= cost_bound:
+            bounded = True
             break
-        placeable = []
-        for t in ring:
-            if any(t.distance_to(e) < 0.15 and abs(wrap_angle(t.yaw - e.yaw)) < 0.2 for e in exclude_targets):
-                continue
-            bad = pl.check_placement(t)
-            if bad is not None:
-                rejected.append(bad)
-            else:
-                placeable.append(t)
-        placeable.sort(key=lambda t: (not pl.pushable_towards(t), pl.search.heuristic(pl.box.pose.as_tuple(), t)))
-        for t in placeable[: params.max_searches_per_ring]:
-            tried += 1
-            out = pl.evaluate(t)
-            if isinstance(out, RejectedCandidate):
-                rejected.append(out)
-                continue
+        if tried >= params.max_evaluations or len(feasible) >= params.max_verified or _bound_reached(feasible, lb):
+            break
+        if _near_any(t, exclude_targets, 0.15) or _near_any(t, failed, params.failure_radius):
+            continue
+        tried += 1
+        out = pl.evaluate(t)
+        if isinstance(out, RejectedCandidate):
+            rejected.append(out)
+            failed.append(t)
+        else:
             feasible.append(out)
-            if first_ok_ring is None:
-                first_ok_ring = ring_index
-            if len(feasible) >= params.max_verified:
-                break
-        if progress:
-            progress(f"relocate {obstacle_id}: ring {ring_index + 1} ({params.ring_radii[ring_index]:.1f} m): "
-                     f"{len(feasible)} feasible, {len(rejected)} rejected")
-        if len(feasible) >= params.max_verified:
-            break
+    if progress:
+        progress(f"relocate {obstacle_id}: {tried} targets evaluated, {len(feasible)} feasible"
+                 + (f" (best J_man {min(r.J_man for r in feasible):.2f})" if feasible else ""))
+    rejected = _placement_rejections(pl, gen, params.recorded_rejections) + rejected
     feasible.sort(key=lambda r: r.J_man)
-    return RelocationResult(feasible[0] if feasible else None, rejected, tried, feasible)
+    bounded = bounded or any(r.kind == "over_cost_bound" for r in rejected)
+    return RelocationResult(feasible[0] if feasible else None, rejected, tried, feasible, bounded)
+
+
+def _best_first(gen: CandidateGenerator, limits: Sequence[float], alpha: float,
+                progress: Callable[[str], None] | None, oid: str) -> Iterator[tuple[float, Pose2]]:
+    """Candidates in increasing lower bound over all levels: the next level (farther targets, whose bounds
+    are at least alpha x the previous limit) is generated only when its bounds could be the smallest."""
+    heap: list[tuple[float, int, tuple[float, float, float]]] = []
+    count = 0
+    pending = list(limits)
+    while True:
+        while pending and (not heap or heap[0][0] > alpha * gen.done):
+            limit = pending.pop(0)
+            level = gen.level(limit)
+            for pose, lb in zip(level.poses.tolist(), level.lower_bounds.tolist(), strict=True):
+                heapq.heappush(heap, (lb, count, tuple(pose)))
+                count += 1
+            if progress:
+                progress(f"relocate {oid}: {len(level)} placeable targets within {limit:g} m")
+        if not heap:
+            return
+        lb, _, pose = heapq.heappop(heap)
+        yield lb, Pose2(*pose)
+
+
+def _bound_reached(feasible: Sequence[Relocation], lower_bound: float) -> bool:
+    """True when no candidate with this J_man lower bound can beat the best feasible one."""
+    return bool(feasible) and lower_bound >= min(r.J_man for r in feasible)
+
+
+def _near_any(t: Pose2, poses: Sequence[Pose2], radius: float) -> bool:
+    return any(t.distance_to(e) < radius and abs(wrap_angle(t.yaw - e.yaw)) < 0.2 for e in poses)
+
+
+def _placement_rejections(pl: _Planner, gen: CandidateGenerator, count: int) -> list[RejectedCandidate]:
+    """Why the nearest unplaceable candidates failed (kinds and culprits, for the dependency expansion)."""
+    if not gen.unplaceable or count <= 0:
+        return []
+    poses = np.concatenate(gen.unplaceable)
+    q = pl.box.pose
+    order = np.argsort(np.hypot(poses[:, 0] - q.x, poses[:, 1] - q.y), kind="stable")[:count]
+    out = []
+    for x, y, t in poses[order].tolist():
+        bad = pl.check_placement(Pose2(x, y, t))
+        if bad is not None:
+            out.append(bad)
+    return out
 
 
 def admissible_modes(world: Scene, obstacle_id: str, pose: Pose2 | None = None,

@@ -7,6 +7,7 @@ holds the planner options, builds one occupancy grid per distinct world (cached)
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -18,6 +19,9 @@ from namo_bt.planning.grid import OccupancyGrid
 from namo_bt.planning.navigation import NavResult, plan_path
 from namo_bt.scene import Scene
 
+#: World-variant grids kept (least recently used dropped): a 30 x 30 m grid with its caches is ~20-60 MB.
+MAX_GRIDS = 24
+
 
 @dataclass
 class NavContext:
@@ -28,33 +32,37 @@ class NavContext:
     time_limit: float = 2.0
     resolution: float = 0.05
     queries: int = 0
-    _grids: dict = field(default_factory=dict, repr=False)
+    _grids: OrderedDict = field(default_factory=OrderedDict, repr=False)
     _fixed: dict = field(default_factory=dict, repr=False)
     pruned: int = 0
-    _labels: dict = field(default_factory=dict, repr=False)
-    _results: dict = field(default_factory=dict, repr=False)   # identical queries are answered once
+    _stamp_cache: dict = field(default_factory=dict, repr=False)   # rasterised boxes by pose
 
     def maybe_connected(self, grid: OccupancyGrid, start: Pose2, goal: Pose2, radius: float) -> bool:
         """False only when no path can exist: start and goal are not connected even for the footprint's
         inscribed disc (a necessary condition, sound up to one cell of rounding)."""
-        key = (id(grid), round(radius, 4))
-        entry = self._labels.get(key)
-        if entry is None or entry[0] is not grid:
+        key = ("_disc_labels", round(radius, 4))
+        labels = grid.cache.get(key)
+        if labels is None:
             from scipy import ndimage
 
-            free = grid.distance >= radius - grid.resolution * 0.7072   # cell-centre rounding
-            labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=bool))
-            entry = (grid, labels)
-            if len(self._labels) > 256:
-                self._labels.clear()
-            self._labels[key] = entry
-        labels = entry[1]
+            labels, _ = ndimage.label(grid.clearance_free_mask(radius), structure=np.ones((3, 3), dtype=bool))
+            labels = grid.cache[key] = np.pad(labels, 1)     # padded like grid.cell_index
         (si, gi), (sj, gj) = grid.cell_index([start.x, goal.x], [start.y, goal.y])
         h, w = labels.shape
         if not (0 <= si < h and 0 <= gi < h and 0 <= sj < w and 0 <= gj < w):
             return True
         a, b = labels[si, sj], labels[gi, gj]
         return not (a and b and a != b)
+
+    def _stamps(self, base: OccupancyGrid, box, polygon: Polygon) -> list:
+        """A box's cells at its pose, rasterised once per pose (worlds differ by a box or two)."""
+        key = (id(base), box.id, _pose_key(box.pose), tuple(box.size[:2]))
+        st = self._stamp_cache.get(key)
+        if st is None:
+            if len(self._stamp_cache) > 20000:
+                self._stamp_cache.clear()
+            st = self._stamp_cache[key] = base.stamps(polygon)
+        return st
 
     def grid(self, world: Scene, extra_polygons: Sequence[Polygon] = (), tag: object = None,
              allowed: Polygon | None = None) -> OccupancyGrid:
@@ -63,48 +71,56 @@ class NavContext:
         key = (id(world.fixed), tuple(world.bounds), world_key(world),
                tag if (extra_polygons or allowed is not None) else None)
         g = self._grids.get(key)
-        if g is None:
-            if len(self._grids) > 256:
-                self._grids.clear()
+        if g is not None:
+            self._grids.move_to_end(key)
+        else:
+            while len(self._grids) >= MAX_GRIDS:      # least recently used first: grids are 10-100 MB
+                self._grids.popitem(last=False)
             entry = self._fixed.get(id(world.fixed))
             if entry is None or entry[0] is not world.fixed or entry[1].bounds != tuple(world.bounds):
                 entry = (world.fixed, OccupancyGrid.from_scene(world, resolution=self.resolution,
                                                                include_movable=False))
                 self._fixed[id(world.fixed)] = entry
             base = entry[1]
-            g = base.with_polygons([m.polygon for m in world.movable])
+            polys = [m.polygon for m in world.movable]
+            g = base.with_stamps([st for m, p in zip(world.movable, polys, strict=True)
+                                  for st in self._stamps(base, m, p)], polys)
             if extra_polygons or allowed is not None:
-                g = OccupancyGrid(g.bounds, g.resolution, g.occupied | forbidden_mask(g, extra_polygons, allowed))
+                g = g.with_mask(forbidden_mask(g, extra_polygons, allowed), extra_polygons, allowed)
             self._grids[key] = g
         return g
 
     def plan(self, world: Scene, start: Pose2, goal: Pose2, *, extra_polygons: Sequence[Polygon] = (),
              allowed: Polygon | None = None,
-             tag: object = None, time_limit: float | None = None) -> NavResult:
-        """A navigation query for the scene's robot footprint and safety margin."""
+             tag: object = None, time_limit: float | None = None, max_expansions: int | None = None) -> NavResult:
+        """A navigation query for the scene's robot footprint and safety margin; ``max_expansions`` bounds
+        the search effort (for local queries such as walking round a box: no sampling fallback)."""
         grid = self.grid(world, extra_polygons, tag, allowed)
         limit = self.time_limit if time_limit is None else time_limit
         # searches are effort-bounded, so the answer does not depend on the time limit (a safety net):
         # cache by world and endpoints only, and never cache a wall-clock timeout
-        rkey = (id(grid), _pose_key(start), _pose_key(goal))
-        cached = self._results.get(rkey)
-        if cached is not None and cached[0] is grid:
-            return cached[1]
-        result = self._query(grid, world, start, goal, limit)
+        rkey = (_pose_key(start), _pose_key(goal), max_expansions)
+        results = grid.cache.setdefault("_nav_results", {})    # they go with their grid
+        cached = results.get(rkey)
+        if cached is not None:
+            return cached
+        result = self._query(grid, world, start, goal, limit, max_expansions)
         if not is_wall_clock_timeout(result):
-            if len(self._results) > 4096:
-                self._results.clear()
-            self._results[rkey] = (grid, result)
+            results[rkey] = result
         return result
 
-    def _query(self, grid: OccupancyGrid, world: Scene, start: Pose2, goal: Pose2, limit: float) -> NavResult:
+    def _query(self, grid: OccupancyGrid, world: Scene, start: Pose2, goal: Pose2, limit: float,
+               max_expansions: int | None = None) -> NavResult:
         self.queries += 1
-        if not self.maybe_connected(grid, start, goal, min(world.robot.footprint) / 2.0 + world.planner.safety_margin):
+        fp, margin = world.robot.footprint, world.planner.safety_margin
+        # (an end inside the margin leaves along a relaxed motion that the disc check does not know)
+        ends_keep_margin = grid.footprint_free(start, fp, margin) and grid.footprint_free(goal, fp, margin)
+        if ends_keep_margin and not self.maybe_connected(grid, start, goal, min(fp) / 2.0 + margin):
             self.pruned += 1
             return NavResult("no_path", planner=self.planner,
                              reason="start and goal lie in different free regions (inscribed-disc check)")
         return plan_path(grid, start, goal, world.robot.footprint, world.planner.safety_margin,
-                         planner=self.planner, time_limit=limit, seed=self.seed)
+                         planner=self.planner, time_limit=limit, seed=self.seed, max_expansions=max_expansions)
 
 
 def forbidden_mask(grid: OccupancyGrid, polygons: Sequence[Polygon], allowed: Polygon | None) -> np.ndarray:

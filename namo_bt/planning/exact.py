@@ -1,0 +1,121 @@
+"""Exact rectangle-vs-polygon collision tests: the final word where a raster is too coarse.
+
+The planners' rasters (:mod:`namo_bt.planning.grid` for the robot, :mod:`namo_bt.planning.box_raster` for
+the push search) decide most queries with array lookups, but a cell that an obstacle merely touches counts
+as occupied, so a raster is conservative by up to a cell (5 cm) plus its own rounding. A box that fits a
+doorway with 2 cm to spare, or a goal 8 cm from a wall with a 5 cm margin, is then "in collision". The
+rasters keep pruning what is certainly free or certainly blocked; the poses in between are decided here,
+against the real polygons (shapely's STRtree, vectorised): a rectangle is free when it lies inside the
+bounds and overlaps no polygon by more than touching.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon, box
+from shapely.geometry.base import BaseGeometry
+from shapely.strtree import STRtree
+
+#: Rectangles are shrunk by this much (m) so that touching an obstacle is not a collision.
+TOUCH = 1e-6
+
+
+def _flatten(geoms: Iterable[BaseGeometry]) -> list[Polygon]:
+    """Non-empty polygons of ``geoms`` (multi-polygons and collections split into their parts)."""
+    out: list[Polygon] = []
+    for g in geoms:
+        if g is None or g.is_empty:
+            continue
+        if g.geom_type == "Polygon":
+            out.append(g)
+        elif hasattr(g, "geoms"):
+            out.extend(_flatten(g.geoms))
+    return out
+
+
+def rectangle_corners(poses: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
+    """(N, 4, 2) corners of rectangles (half extents along / across the heading) at poses (N, 3)."""
+    poses = np.atleast_2d(np.asarray(poses, dtype=float))
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    local = np.array([[half_length, half_width], [-half_length, half_width],
+                      [-half_length, -half_width], [half_length, -half_width]])
+    x = poses[:, 0:1] + c[:, None] * local[None, :, 0] - s[:, None] * local[None, :, 1]
+    y = poses[:, 1:2] + s[:, None] * local[None, :, 0] + c[:, None] * local[None, :, 1]
+    return np.stack([x, y], axis=2)
+
+
+@dataclass(eq=False)
+class ExactObstacles:
+    """The obstacle polygons of a world (with optional ids) and its bounds, for exact rectangle tests."""
+
+    bounds: tuple[float, float, float, float]
+    polygons: tuple[Polygon, ...] = ()
+    ids: tuple[str, ...] = ()
+    tree: STRtree = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.polygons = tuple(_flatten(self.polygons))
+        if len(self.ids) != len(self.polygons):
+            self.ids = tuple(f"obstacle {k}" for k in range(len(self.polygons)))
+        self.tree = STRtree(list(self.polygons))
+
+    @classmethod
+    def of(cls, bounds: Sequence[float], polygons: Iterable[BaseGeometry]) -> ExactObstacles:
+        return cls(tuple(float(v) for v in bounds), tuple(polygons))
+
+    def with_polygons(self, polygons: Iterable[BaseGeometry]) -> ExactObstacles:
+        """These obstacles plus ``polygons``."""
+        extra = _flatten(polygons)
+        if not extra:
+            return self
+        ids = self.ids + tuple(f"obstacle {len(self.ids) + k}" for k in range(len(extra)))
+        return ExactObstacles(self.bounds, self.polygons + tuple(extra), ids)
+
+    def restricted_to(self, allowed: Polygon | None) -> ExactObstacles:
+        """These obstacles plus everything inside the bounds that lies outside ``allowed``."""
+        if allowed is None:
+            return self
+        return self.with_polygons([box(*self.bounds).difference(allowed)])
+
+    def rects_free(self, poses: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
+        """(N,) bool: rectangle at each pose inside the bounds and overlapping no polygon (touching is free)."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        n = len(poses)
+        if n == 0:
+            return np.zeros(0, dtype=bool)
+        corners = rectangle_corners(poses, half_length - TOUCH, half_width - TOUCH)
+        xmin, ymin, xmax, ymax = self.bounds
+        inside = ((corners[..., 0] >= xmin) & (corners[..., 0] <= xmax)
+                  & (corners[..., 1] >= ymin) & (corners[..., 1] <= ymax)).all(axis=1)
+        free = inside.copy()
+        todo = np.flatnonzero(inside)
+        if len(todo) and self.polygons:
+            rects = shapely.polygons(corners[todo])
+            hits = self.tree.query(rects, predicate="intersects")
+            if hits.shape[1]:
+                free[todo[np.unique(hits[0])]] = False
+        return free
+
+    def overlaps(self, pose: Sequence[float], half_length: float, half_width: float
+                 ) -> list[tuple[str, float, float]]:
+        """(id, overlap area m^2, penetration depth m) of every polygon the rectangle at ``pose`` overlaps;
+        the depth is how far the rectangle reaches into it (the polygon's distance-to-boundary of the
+        deepest overlapping point)."""
+        rect = Polygon(rectangle_corners(np.array([pose]), half_length, half_width)[0])
+        out = []
+        for k in self.tree.query(rect, predicate="intersects").tolist():
+            poly = self.polygons[k]
+            inter = poly.intersection(rect)
+            if inter.area <= 1e-9:
+                continue
+            depth = max(poly.exterior.distance(shapely.Point(p)) for p in _vertices(inter))
+            out.append((self.ids[k], float(inter.area), float(depth)))
+        return out
+
+
+def _vertices(geom: BaseGeometry) -> list[tuple[float, float]]:
+    return [c for p in _flatten([geom]) for c in p.exterior.coords]

@@ -1,0 +1,168 @@
+"""Candidate relocation targets over the box's reachable free space, with lower bounds on J_man.
+
+The paper samples targets hierarchically, near first. Sampling only a few small rings, and stopping one ring
+after the first feasible target, misses the cheap target whenever it lies beyond the rings or past the ring
+where something feasible but dear turned up. Here candidates are the points of a lattice aligned with the
+box (so straight pushes along a face end on lattice points) over every place the box can reach, in levels
+of growing geodesic distance from the box (near first). Each candidate's placement is checked against the
+real polygons (vectorised), and each gets a lower bound of the J_man any relocation to it can have:
+
+    LB = alpha * max(geodesic box distance, turn distance) + gamma * approach
+         + (beta + gamma * shortest walk between two faces) * [needs a switch],
+
+where the approach is the robot's straight-line distance to the nearest pre-contact pose it can reach and
+"needs a switch" means the target is off every single-mode push curve of the modes the robot can reach
+first (a centre push moves the box straight along the face normal, an off-centre one along an arc; each
+curve ends where the box or the robot's contact pose would collide), so a straight push that opens the
+way is tried before targets that need the robot to walk round the box. The planner
+evaluates candidates in increasing LB and stops when the next LB cannot beat the best J_man found.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from namo_bt.geometry import Pose2
+from namo_bt.planning.exact import ExactObstacles, rectangle_corners
+from namo_bt.planning.push_search import PushSearch, compose_many
+from namo_bt.scene import OVERLAP_TOLERANCE, MovableBox
+
+
+@dataclass(frozen=True)
+class CandidateSet:
+    """Placeable candidates of one level, cheapest lower bound first."""
+
+    poses: np.ndarray            # (N, 3) x, y, yaw
+    lower_bounds: np.ndarray     # (N,) lower bound on J_man
+    distances: np.ndarray        # (N,) geodesic box distance (m)
+
+    def __len__(self) -> int:
+        return len(self.poses)
+
+
+def lattice_poses(box: MovableBox, bounds: tuple[float, float, float, float], spacing: float,
+                  yaw_offsets: tuple[float, ...]) -> np.ndarray:
+    """(N, 3) poses on a lattice aligned with the box's frame covering ``bounds``, one per yaw offset."""
+    x0, y0, x1, y1 = bounds
+    reach = math.hypot(x1 - x0, y1 - y0)
+    n = int(math.ceil(reach / spacing))
+    k = np.arange(-n, n + 1) * spacing
+    u, v = np.meshgrid(k, k)
+    u, v = u.ravel(), v.ravel()
+    keep = (u != 0) | (v != 0)
+    u, v = u[keep], v[keep]
+    c, s = math.cos(box.pose.yaw), math.sin(box.pose.yaw)
+    x = box.pose.x + c * u - s * v
+    y = box.pose.y + s * u + c * v
+    inside = (x > x0) & (x < x1) & (y > y0) & (y < y1)
+    x, y = x[inside], y[inside]
+    out = [np.stack([x, y, np.full(len(x), box.pose.yaw + math.radians(d))], axis=1) for d in yaw_offsets]
+    poses = np.concatenate(out) if out else np.zeros((0, 3))
+    poses[:, 2] = (poses[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    return poses
+
+
+def placeable(poses: np.ndarray, box: MovableBox, exact: ExactObstacles, clearance: float,
+              protect: Polygon | None) -> np.ndarray:
+    """(N,) bool: inside the bounds, ``clearance`` away from every obstacle and outside ``protect``."""
+    hl, hw = box.size[0] / 2.0, box.size[1] / 2.0
+    ok = exact.rects_free(poses, hl + clearance, hw + clearance)
+    if protect is not None and not protect.is_empty and ok.any():
+        idx = np.flatnonzero(ok)
+        rects = shapely.polygons(rectangle_corners(poses[idx], hl, hw))
+        shapely.prepare(protect)
+        hit = shapely.intersects(protect, rects)
+        if hit.any():
+            area = shapely.area(shapely.intersection(rects[hit], protect))
+            bad = idx[hit][area > OVERLAP_TOLERANCE]
+            ok[bad] = False
+    return ok
+
+
+class CandidateGenerator:
+    """Levels of placeable candidates for one box, near first, with their J_man lower bounds."""
+
+    def __init__(self, search: PushSearch, box: MovableBox, robot_pose: Pose2, approachable: np.ndarray,
+                 exact: ExactObstacles, bounds: tuple[float, float, float, float], *, spacing: float,
+                 yaw_offsets: tuple[float, ...], clearance: float, protect: Polygon | None):
+        self.search = search
+        self.box = box
+        self.poses = lattice_poses(box, bounds, spacing, yaw_offsets if search.can_turn else (0.0,))
+        self.exact = exact
+        self.clearance = clearance
+        self.protect = protect
+        tab = search.table
+        pre = compose_many(box.pose.as_tuple(), tab.precontact)
+        reach = approachable if approachable.any() else np.ones(len(pre), dtype=bool)
+        self.approach = float(np.min(np.hypot(pre[reach, 0] - robot_pose.x, pre[reach, 1] - robot_pose.y)))
+        self.curves = single_mode_curves(search, box.pose, reach)
+        faces = np.array([m.face for m in tab.modes])
+        other_face = faces[:, None] != faces[None, :]
+        self.switch_walk = float(np.min(tab.switch_distance[other_face])) if other_face.any() else 0.0
+        self.done = 0.0
+        #: reachable lattice poses that failed the placement check (for the rejection record)
+        self.unplaceable: list[np.ndarray] = []
+
+    def level(self, limit: float) -> CandidateSet:
+        """Placeable candidates whose geodesic distance lies in (previous limit, ``limit``]."""
+        geo = self.search.geodesic_to(self.box.pose, limit=limit + 1e-6)
+        rs = self.search.raster
+        i = np.clip(((self.poses[:, 1] - rs.bounds[1]) / rs.res).astype(np.int64), 0, rs.ny - 1)
+        j = np.clip(((self.poses[:, 0] - rs.bounds[0]) / rs.res).astype(np.int64), 0, rs.nx - 1)
+        d = geo[i, j]
+        sel = np.flatnonzero(np.isfinite(d) & (d > self.done) & (d <= limit))
+        self.done = limit
+        ok = placeable(self.poses[sel], self.box, self.exact, self.clearance, self.protect)
+        self.unplaceable.append(self.poses[sel[~ok]])
+        sel = sel[ok]
+        poses, dist = self.poses[sel], d[sel]
+        lb = self.lower_bounds(poses, dist)
+        order = np.lexsort((np.arange(len(lb)), lb))
+        return CandidateSet(poses[order], lb[order], dist[order])
+
+    def lower_bounds(self, poses: np.ndarray, geodesic: np.ndarray) -> np.ndarray:
+        s = self.search
+        q = self.box.pose
+        straight = np.hypot(poses[:, 0] - q.x, poses[:, 1] - q.y)
+        turn = np.abs((poses[:, 2] - q.yaw + math.pi) % (2 * math.pi) - math.pi)
+        travel = np.maximum(np.maximum(geodesic, straight), turn * (s.min_travel / s.max_dtheta))
+        switch = ~on_curves(poses, self.curves, s.p.pos_tol + s.p.step / 2.0, s.p.yaw_tol + s.max_dtheta / 2.0)
+        return s.alpha * travel + s.gamma * self.approach + (s.beta + s.gamma * self.switch_walk) * switch
+
+
+def single_mode_curves(search: PushSearch, start: Pose2, modes: np.ndarray, max_steps: int = 80) -> np.ndarray:
+    """(K, 3) box poses after 1..n pushes of each mode in ``modes`` (bool mask) from ``start``, each curve
+    cut at its first step whose box pose or robot contact pose is blocked (the push cannot go on)."""
+    tab = search.table
+    out = []
+    for k in np.flatnonzero(modes).tolist():
+        q = start.as_tuple()
+        step = tab.motion[k][None, :]
+        curve = []
+        for _ in range(max_steps):
+            q = tuple(compose_many(q, step)[0])
+            curve.append(q)
+        poses = np.array(curve)
+        contact = np.array([compose_many(tuple(p), tab.contact[k][None, :])[0] for p in poses])
+        ok = search.box_free(poses) & search.robot_free(contact)
+        stop = int(np.argmin(ok)) if not ok.all() else len(ok)
+        out.append(poses[:stop])
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def on_curves(poses: np.ndarray, curves: np.ndarray, pos_tol: float, yaw_tol: float) -> np.ndarray:
+    """(N,) bool: a pose lies within the tolerances of some point of ``curves`` (chunked distance test)."""
+    out = np.zeros(len(poses), dtype=bool)
+    if len(curves) == 0:
+        return out
+    for a in range(0, len(poses), 512):
+        p = poses[a:a + 512]
+        d = np.hypot(p[:, None, 0] - curves[None, :, 0], p[:, None, 1] - curves[None, :, 1])
+        dy = np.abs((p[:, None, 2] - curves[None, :, 2] + math.pi) % (2 * math.pi) - math.pi)
+        out[a:a + 512] = ((d <= pos_tol) & (dy <= yaw_tol)).any(axis=1)
+    return out

@@ -1,0 +1,106 @@
+"""tools/gen_scenes.py: every family generates valid, deterministic scenes whose witness checks (no planning)."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+
+import gen_scenes as gs  # noqa: E402
+
+from namo_bt.scene import SceneError, load_scene, scene_from_dict  # noqa: E402
+
+SEEDS = (0, 1, 2)
+#: namo_bt.scene validates all box pairs (seconds for 100+ boxes), so the tests use small large rooms;
+#: the family's default draw (10-200 boxes) is checked once, by the generator's own fast validation.
+PARAMS = {"large_room": [{"n_boxes": 12, "size": 16.0}, {"n_boxes": 20, "size": 22.0},
+                              {"n_boxes": 30, "size": 30.0}]}
+
+
+@functools.cache
+def generated(family: str, seed: int, params: tuple | None = None) -> gs.Generated:
+    """One generation per (family, seed, params) for the whole module (default params: :data:`PARAMS`)."""
+    if params is None:
+        options = PARAMS.get(family)
+        params = tuple(sorted(options[seed % len(options)].items())) if options else ()
+    return gs.generate_detailed(family, seed, validate=False, **dict(params))
+
+
+@pytest.mark.parametrize("family", list(gs.FAMILIES))
+def test_family_loads_and_validates(family: str, tmp_path: Path) -> None:
+    for seed in SEEDS:
+        g = generated(family, seed)
+        assert g.scene["name"].startswith(f"{family}-{seed}")
+        path = gs.write_scene(g.scene, tmp_path)
+        try:
+            scene = load_scene(path)
+        except SceneError as exc:
+            # the one known rejection: a box standing on the goal (issue 16, cause 6)
+            assert g.goal_box is not None and gs.goal_box_rejection(g.scene, g.goal_box), str(exc)
+            rest = dict(g.scene, movable=[m for m in g.scene["movable"] if m["id"] != g.goal_box])
+            scene_from_dict(rest)
+            continue
+        assert scene.robot.footprint == gs.FOOTPRINT
+        assert len(scene.movable) == len(g.scene["movable"])
+
+
+@pytest.mark.parametrize("family", list(gs.FAMILIES))
+def test_witness_holds(family: str) -> None:
+    for seed in SEEDS:
+        g = generated(family, seed)
+        assert gs.quick_problems(g.scene, g.goal_box) == []
+        witness = gs.parse_witness(g.scene["description"])
+        assert [p.box for p in witness.pushes] == [p.box for p in g.witness.pushes]
+        check = gs.check_witness(g.scene, witness)
+        assert check.ok, f"{g.name}: {check.stage}: {check.reason}"
+        assert g.blocked or family == "detour", f"{g.name} has a route without pushing"
+        assert witness.pushes, g.name
+        assert not set(g.witness.distractors) & {p.box for p in witness.pushes}, g.name
+
+
+def test_detour_is_solvable_both_ways() -> None:
+    for seed in SEEDS:
+        g = generated("detour", seed)
+        assert g.witness.also_without_push
+        assert gs.check_witness(g.scene, gs.Witness(lanes=g.witness.lanes)).ok
+
+
+@pytest.mark.parametrize("family", list(gs.FAMILIES))
+def test_deterministic_and_seed_dependent(family: str) -> None:
+    again = gs.generate_detailed(family, 0, validate=False, **dict(PARAMS.get(family, [{}])[0]))
+    assert yaml.safe_dump(again.scene) == yaml.safe_dump(generated(family, 0).scene)
+    assert generated(family, 0).scene != generated(family, 1).scene
+
+
+def test_large_room_default_draw() -> None:
+    g = generated("large_room", 0, ())
+    assert 10 <= len(g.scene["movable"]) - 1 <= 200 and g.blocked
+    assert gs.quick_problems(g.scene) == []
+    assert gs.check_witness(g.scene, gs.parse_witness(g.scene["description"])).ok
+
+
+def test_broken_witness_is_caught() -> None:
+    g = generated("doorway_tight", 0)
+    push = g.witness.pushes[0]
+    none = gs.check_witness(g.scene, gs.Witness(lanes=g.witness.lanes))
+    short = gs.check_witness(g.scene, g.witness.with_distance(0, 0.1))
+    wrong = gs.check_witness(g.scene, gs.Witness((gs.Push(push.box, push.direction_deg + 180, 1.5),)))
+    assert not none.ok and not short.ok and not wrong.ok
+
+
+def test_large_room_scale_parameters() -> None:
+    g = generated("large_room", 0, (("n_boxes", 40), ("size", 30.0)))
+    assert g.scene["bounds"][2:] == [30.0, 30.0]
+    assert len(g.scene["movable"]) == 41                     # the doorway box + 40 scattered
+    assert g.name == "large_room-0-nboxes40-size30"
+
+
+def test_cli_writes_one_file_per_scene(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert gs.main(["--out", str(tmp_path), "--families", "doorway_tight,goal_covered", "--per-family", "1"]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["doorway_tight-0.yaml", "goal_covered-0.yaml"]
+    assert len(capsys.readouterr().out.strip().splitlines()) == 2

@@ -1,0 +1,53 @@
+"""Generated scene families (tools/gen_scenes.py) plan, and every plan holds up against the real polygons:
+box paths and targets overlap nothing, the robot's route and contact poses stay collision-free, and boxes
+that were not planned to move stay where they are."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+import shapely
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+
+import gen_scenes as gs  # noqa: E402
+
+from namo_bt.geometry import footprint_polygon  # noqa: E402
+from namo_bt.planning.namo import plan_namo  # noqa: E402
+from namo_bt.scene import scene_from_dict  # noqa: E402
+
+#: (family, seed): a few seeds per family, sized to keep the module within a couple of minutes
+CASES = [("doorway_tight", 3), ("wide_gap", 4), ("l_corridor", 5), ("against_wall", 6), ("goal_covered", 7),
+         ("rotated", 8)]
+
+
+def _overlap(a, b) -> float:
+    return a.intersection(b).area
+
+
+@pytest.mark.parametrize(("family", "seed"), CASES)
+def test_generated_scene_plans_and_the_plan_is_exactly_collision_free(family: str, seed: int) -> None:
+    scene = scene_from_dict(gs.generate(family, seed), source=f"{family}-{seed}")
+    plan = plan_namo(scene)
+    sel = plan.selected_hypothesis
+    assert sel is not None, plan.table()
+    walls = shapely.union_all([f.polygon for f in scene.fixed])
+    world = scene
+    moved = set()
+    for rel in sel.relocations:
+        box = world.movable_by_id(rel.obstacle)
+        others = shapely.union_all([m.polygon for m in world.movable if m.id != rel.obstacle] + [walls])
+        for q in rel.push_path:
+            assert _overlap(box.polygon_at(q), others) < 1e-9, (rel.obstacle, q)
+        for base in rel.contact_poses:
+            assert _overlap(footprint_polygon(base, scene.robot.footprint), walls) < 1e-9
+        world = world.with_movable_pose(rel.obstacle, rel.target)
+        moved.add(rel.obstacle)
+    everything = shapely.union_all([m.polygon for m in world.movable] + [walls])
+    for pose in sel.route[1:-1]:
+        assert _overlap(footprint_polygon(pose, scene.robot.footprint), everything) < 1e-9, pose
+    for m in scene.movable:
+        if m.id not in moved:
+            assert world.movable_by_id(m.id).pose == m.pose
