@@ -126,7 +126,12 @@ class RectCSpace:
     Cell (i, j) of bin b is free when the rectangle centred anywhere in that cell, at any yaw within the
     bin, overlaps no occupied cell (the rectangle is grown by the in-cell offset and the yaw slack, then
     the raster is dilated with it by FFT convolution). A query is then one array lookup per pose.
+
+    The maps are built tile by tile (``TILE`` x ``TILE`` cells, FFT of the tile plus the kernel's reach),
+    only where queries land: a search near one box never pays for the whole map at every yaw.
     """
+
+    TILE = 32
 
     def __init__(self, raster: ObstacleRaster, length: float, width: float, margin: float = 0.0,
                  yaw_bins: int = 72):
@@ -137,51 +142,96 @@ class RectCSpace:
         self.bin_width = 2 * math.pi / yaw_bins
         radius = math.hypot(self.hl, self.hw)
         self.grow = raster.res * math.sqrt(2.0) / 2.0 + radius * math.sin(self.bin_width / 2.0)
-        self.maps: dict[int, np.ndarray] = {}
-        self._stack = np.zeros((yaw_bins, raster.ny, raster.nx), dtype=bool)   # maps by bin, once built
-        self._built = np.zeros(yaw_bins, dtype=bool)
-        self._occ = raster.occ.astype(np.float32)
-        self._spectra: dict[tuple[int, int], np.ndarray] = {}
-
-    def _convolve(self, kernel: np.ndarray, r: int) -> np.ndarray:
-        """'same'-size linear convolution of the occupancy with a (2r+1)^2 kernel, via a cached FFT
-        (single precision, padded to a fast FFT size: the result is only compared with 0.5)."""
+        t = self.TILE
+        self._nty = -(-raster.ny // t)
+        self._ntx = -(-raster.nx // t)
+        self._stack = np.zeros((yaw_bins, raster.ny, raster.nx), dtype=bool)   # maps by bin, where built
+        self._built = np.zeros(yaw_bins * self._nty * self._ntx, dtype=bool)  # flat (bin, tile row, tile col)
+        self._r = int(math.ceil(math.hypot(self.hl + self.grow, self.hw + self.grow) / raster.res)) + 1
+        r = self._r
+        # tiles read windows of the occupancy with the kernel's reach around them (zeros outside the map)
+        self._occ = np.zeros((self._nty * t + 2 * r, self._ntx * t + 2 * r), dtype=np.float32)
+        self._occ[r:r + raster.ny, r:r + raster.nx] = raster.occ
         from scipy import fft
 
-        ny, nx = self._occ.shape
-        shape = (fft.next_fast_len(ny + 2 * r + 1, real=True), fft.next_fast_len(nx + 2 * r + 1, real=True))
-        spec = self._spectra.get(shape)
-        if spec is None:
-            spec = fft.rfft2(self._occ, s=shape)
-            self._spectra[shape] = spec
-        full = fft.irfft2(spec * fft.rfft2(kernel, s=shape), s=shape)
-        return full[r:r + ny, r:r + nx]
+        w = t + 2 * r
+        self._fft_shape = (fft.next_fast_len(w + 2 * r, real=True), fft.next_fast_len(w + 2 * r, real=True))
+        self._kernels: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._whole_spec: tuple | None = None
 
-    def _map(self, b: int) -> np.ndarray:
-        m = self.maps.get(b)
-        if m is None:
+    def _kernel(self, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Kernel spectrum of bin ``b`` and its in-bounds masks (columns, rows)."""
+        k = self._kernels.get(b)
+        if k is None:
+            from scipy import fft
+
             yaw = b * self.bin_width
             hl, hw = self.hl + self.grow, self.hw + self.grow
-            r = int(math.ceil(math.hypot(hl, hw) / self.raster.res)) + 1
+            r = self._r
             off = np.arange(-r, r + 1) * self.raster.res
             gx, gy = np.meshgrid(off, off)
             c, s = math.cos(yaw), math.sin(yaw)
             lx = c * gx + s * gy
             ly = -s * gx + c * gy
             kernel = ((np.abs(lx) <= hl) & (np.abs(ly) <= hw)).astype(np.float32)
-            m = self._convolve(kernel, r) < 0.5
+            spec = fft.rfft2(kernel, s=self._fft_shape)
             # rectangles reaching outside the map are not free
             ext_x = abs(c) * hl + abs(s) * hw
             ext_y = abs(s) * hl + abs(c) * hw
             x0, y0, x1, y1 = self.raster.bounds
-            xs = x0 + (np.arange(m.shape[1]) + 0.5) * self.raster.res
-            ys = y0 + (np.arange(m.shape[0]) + 0.5) * self.raster.res
-            m &= ((xs - ext_x >= x0) & (xs + ext_x <= x1))[None, :]
-            m &= ((ys - ext_y >= y0) & (ys + ext_y <= y1))[:, None]
-            self.maps[b] = m
-            self._stack[b] = m
-            self._built[b] = True
-        return m
+            xs = x0 + (np.arange(self.raster.nx) + 0.5) * self.raster.res
+            ys = y0 + (np.arange(self.raster.ny) + 0.5) * self.raster.res
+            k = self._kernels[b] = (spec, (xs - ext_x >= x0) & (xs + ext_x <= x1),
+                                    (ys - ext_y >= y0) & (ys + ext_y <= y1))
+        return k
+
+    def _build(self, tiles: np.ndarray) -> None:
+        """Build the map tiles with flat indices ``tiles`` (bin, tile row, tile col), batched in one FFT."""
+        from scipy import fft
+
+        t, r = self.TILE, self._r
+        ny, nx = self.raster.ny, self.raster.nx
+        b, rest = np.divmod(tiles, self._nty * self._ntx)
+        ti, tj = np.divmod(rest, self._ntx)
+        w = t + 2 * r
+        wins = np.stack([self._occ[i * t:i * t + w, j * t:j * t + w] for i, j in zip(ti.tolist(), tj.tolist(),
+                                                                                       strict=True)])
+        kern = np.stack([self._kernel(bb)[0] for bb in b.tolist()])
+        full = fft.irfft2(fft.rfft2(wins, s=self._fft_shape) * kern, s=self._fft_shape)
+        for k, (bb, i, j) in enumerate(zip(b.tolist(), ti.tolist(), tj.tolist(), strict=True)):
+            i0, j0 = i * t, j * t
+            h, wd = min(t, ny - i0), min(t, nx - j0)
+            _, cols, rows = self._kernel(bb)
+            m = full[k, 2 * r:2 * r + h, 2 * r:2 * r + wd] < 0.5
+            m &= cols[None, j0:j0 + wd]
+            m &= rows[i0:i0 + h, None]
+            self._stack[bb, i0:i0 + h, j0:j0 + wd] = m
+        self._built[tiles] = True
+
+    def _build_whole(self, b: int) -> None:
+        """Build every tile of bin ``b`` at once (one FFT of the whole map)."""
+        from scipy import fft
+
+        r = self._r
+        ny, nx = self.raster.ny, self.raster.nx
+        _, cols, rows = self._kernel(b)
+        if self._whole_spec is None:
+            shape = (fft.next_fast_len(ny + 2 * r + 1, real=True), fft.next_fast_len(nx + 2 * r + 1, real=True))
+            self._whole_spec = (shape, fft.rfft2(self._occ[r:r + ny, r:r + nx], s=shape))
+        shape, spec = self._whole_spec
+        yaw = b * self.bin_width
+        hl, hw = self.hl + self.grow, self.hw + self.grow
+        off = np.arange(-r, r + 1) * self.raster.res
+        gx, gy = np.meshgrid(off, off)
+        c, s = math.cos(yaw), math.sin(yaw)
+        kernel = ((np.abs(c * gx + s * gy) <= hl) & (np.abs(-s * gx + c * gy) <= hw)).astype(np.float32)
+        full = fft.irfft2(spec * fft.rfft2(kernel, s=shape), s=shape)
+        m = full[r:r + ny, r:r + nx] < 0.5
+        m &= cols[None, :]
+        m &= rows[:, None]
+        self._stack[b] = m
+        per_bin = self._nty * self._ntx
+        self._built[b * per_bin:(b + 1) * per_bin] = True
 
     def free(self, poses: np.ndarray) -> np.ndarray:
         """(N,) bool for poses (N,3)."""
@@ -191,14 +241,29 @@ class RectCSpace:
         fy = (poses[:, 1] - rs.bounds[1]) * (1.0 / rs.res)
         inside = (fx >= 0.0) & (fx < rs.nx) & (fy >= 0.0) & (fy < rs.ny)
         b = np.rint(poses[:, 2] * (1.0 / self.bin_width)).astype(np.int64) % self.bins
-        built = self._built[b]
-        if not built.all():
-            for bb in np.unique(b[~built]):
-                self._map(int(bb))
-        if inside.all():
-            return self._stack[b, fy.astype(np.int64), fx.astype(np.int64)]
-        ix = np.where(inside, fx, 0.0).astype(np.int64)
-        iy = np.where(inside, fy, 0.0).astype(np.int64)
+        all_inside = bool(inside.all())
+        if all_inside:
+            ix = fx.astype(np.int64)
+            iy = fy.astype(np.int64)
+        else:
+            ix = np.where(inside, fx, 0.0).astype(np.int64)
+            iy = np.where(inside, fy, 0.0).astype(np.int64)
+        tiles = (b * self._nty + iy // self.TILE) * self._ntx + ix // self.TILE
+        need = ~self._built[tiles]
+        if not all_inside:
+            need &= inside
+        if need.any():
+            todo = np.unique(tiles[need])
+            per_bin = self._nty * self._ntx
+            if len(todo) * 4 > per_bin:     # most of a map at once: whole maps are cheaper in one FFT each
+                bins, counts = np.unique(todo // per_bin, return_counts=True)
+                for bb in bins[counts * 4 > per_bin].tolist():
+                    self._build_whole(bb)
+                todo = todo[~self._built[todo]]
+            if len(todo):
+                self._build(todo)
+        if all_inside:
+            return self._stack[b, iy, ix]
         return self._stack[b, iy, ix] & inside
 
 

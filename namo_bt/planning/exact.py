@@ -22,6 +22,8 @@ from shapely.strtree import STRtree
 
 #: Rectangles are shrunk by this much (m) so that touching an obstacle is not a collision.
 TOUCH = 1e-6
+#: Remembered verdicts per rectangle size (:meth:`ExactObstacles.rects_free_memo`) before starting afresh.
+MEMO_LIMIT = 50_000
 
 
 def _flatten(geoms: Iterable[BaseGeometry]) -> list[Polygon]:
@@ -62,6 +64,7 @@ class ExactObstacles:
         if len(self.ids) != len(self.polygons):
             self.ids = tuple(f"obstacle {k}" for k in range(len(self.polygons)))
         self.tree = STRtree(list(self.polygons))
+        self._memo: dict[tuple[float, float], dict] = {}
 
     @classmethod
     def of(cls, bounds: Sequence[float], polygons: Iterable[BaseGeometry]) -> ExactObstacles:
@@ -99,6 +102,33 @@ class ExactObstacles:
             if hits.shape[1]:
                 free[todo[np.unique(hits[0])]] = False
         return free
+
+    def rects_free_memo(self, poses: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
+        """:meth:`rects_free` with the verdicts remembered per pose (these obstacles never change, and the
+        planners ask about the same poses again and again: lattice nodes of queries from one start, the
+        robot poses of push searches around one box)."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        memo = self._memo.get((half_length, half_width))
+        if memo is None:
+            memo = self._memo[(half_length, half_width)] = {}
+        elif len(memo) > MEMO_LIMIT:
+            memo.clear()
+        keys = list(map(tuple, poses.tolist()))
+        get = memo.get
+        known = [get(k) for k in keys]
+        miss = [i for i, v in enumerate(known) if v is None]
+        if not miss:
+            return np.array(known, dtype=bool)
+        if len(miss) == len(keys):
+            out = self.rects_free(poses, half_length, half_width)
+            memo.update(zip(keys, out.tolist(), strict=True))
+            return out
+        idx = np.array(miss, dtype=np.intp)
+        found = self.rects_free(poses[idx], half_length, half_width).tolist()
+        for i, v in zip(miss, found, strict=True):
+            known[i] = v
+            memo[keys[i]] = v
+        return np.array(known, dtype=bool)
 
     def overlaps(self, pose: Sequence[float], half_length: float, half_width: float
                  ) -> list[tuple[str, float, float]]:

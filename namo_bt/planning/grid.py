@@ -319,7 +319,7 @@ class OccupancyGrid:
         (an STRtree query is cheaper than the per-cell test of a large footprint); without, the exact
         square-vs-rectangle test against the occupied cells."""
         if self.exact is not None:
-            return self.exact.rects_free(poses, shp.half_length, shp.half_width)
+            return self.exact.rects_free_memo(poses, shp.half_length, shp.half_width)
         free = ~self.padded[self.cell_index(x, y)]
         if free.any():
             free[free] = self._exact_free(x[free], y[free], c[free], s[free], shp)

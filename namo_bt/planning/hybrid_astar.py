@@ -57,6 +57,8 @@ NO_POSE_PATH = ("the goal is not reachable: no collision-free sequence of footpr
                 "heading) connects start and goal")
 #: Default expansion budget of the fine pass.
 FINE_BUDGET = 2500
+#: Successor verdicts remembered per grid (see :meth:`HybridAStar.search`).
+SUCC_CACHE_LIMIT = 20_000
 #: Straight steps along an off-lattice start yaw (m) and how many of them either way.
 PRE_STEP = 0.2
 MAX_PRE_STEPS = 4
@@ -325,6 +327,7 @@ class HybridAStar:
             return "no_path", [], []
         lat = cfg.lattice
         templates = self._templates(cfg)
+        succ_ok = self.grid.cache.setdefault(("_succ_ok", tuple(self.footprint), self.margin), {})
         # nodes: parallel lists
         nx_: list[float] = [start.x]
         ny_: list[float] = [start.y]
@@ -385,7 +388,14 @@ class HybridAStar:
             else:
                 tpl = templates[hd]
             samples = tpl.samples + np.array([x, y, 0.0])
-            ok = np.logical_and.reduceat(self.grid.poses_free(samples, self.footprint, self.margin), tpl.starts)
+            # queries from one start (approaches to many candidate targets) expand the same lattice nodes
+            # again: their successor checks are remembered with the grid (a function of grid and samples)
+            ck = (samples.tobytes(), tpl.starts.tobytes())
+            ok = succ_ok.get(ck)
+            if ok is None:
+                ok = np.logical_and.reduceat(self.grid.poses_free(samples, self.footprint, self.margin), tpl.starts)
+                if len(succ_ok) < SUCC_CACHE_LIMIT:
+                    succ_ok[ck] = ok
             for (di, dj, hh, cost, _cnt, dk), valid, a, b in zip(tpl.succ, ok, tpl.starts, tpl.ends, strict=True):
                 if not valid:
                     continue
