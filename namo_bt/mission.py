@@ -207,7 +207,8 @@ class MissionPlanningService(PlanNamoService):
       the planner is asked again as if the robot stood ``backoff_m`` behind itself (a collision-free pose
       straight back); the skills plan their own approach from wherever the robot really is.
     * ``prefer``: execute that hypothesis label instead of the cheapest one whenever it is feasible (e.g.
-      NAMO-B for a pusher that cannot do NAMO-A).
+      NAMO-B for a pusher that cannot do NAMO-A); the mission then plans with ``prune=False``, so a
+      hypothesis that cannot win is still expanded and can be forced.
     """
 
     prefer: str | None = None
@@ -415,7 +416,8 @@ class Mission:
         self.source = make_world_source(c.perception, self.link, scene)
         self.planning = MissionPlanningService(planner=c.planner, seed=c.seed,
                                                expander=build_expander(not c.dependency_expansion),
-                                               prefer=c.hypothesis, pusher=c.plan_pusher or c.pusher)
+                                               prefer=c.hypothesis, pusher=c.plan_pusher or c.pusher,
+                                               prune=c.hypothesis is None)
         assert self.out_dir is not None
         self._jsonl = JsonlSink(self.out_dir / "tree.jsonl")
         self._publisher = ZenohSnapshotPublisher(self.client.session, c.robot)

@@ -108,3 +108,16 @@ def test_pruning_skips_hypotheses_that_cannot_win_and_keeps_the_selection():
     assert a.strategy == b.strategy and math.isclose(a.J_total, b.J_total)
     assert [r.target for r in a.relocations] == [r.target for r in b.relocations]
     assert pruned.nav_queries < full.nav_queries
+
+
+def test_a_forced_hypothesis_is_expanded_although_it_cannot_win():
+    # `run --hypothesis NAMO-B`: the mission plans without pruning, so the dearer hypothesis is feasible
+    # and executed instead of being stopped on the lower bound
+    from namo_bt.mission import MissionPlanningService
+    from namo_bt.scene import load_scene
+
+    scene = load_scene("paper-scene-2")
+    forced = MissionPlanningService(prefer="NAMO-B", prune=False).decide(scene, None)
+    assert forced.hypothesis is not None and forced.hypothesis.label == "NAMO-B" and forced.hypothesis.feasible
+    default = MissionPlanningService().decide(scene, None)
+    assert default.hypothesis.label == "NAMO-A"

@@ -121,12 +121,13 @@ class PlanNamoService:
     run_inline: bool = False
     plans: list[Any] = field(default_factory=list)
     pusher: str = "lcr"          # plan relocations for this pusher's contact modes (namo_bt.pushers)
+    prune: bool = True           # skip hypotheses that cannot beat the best plan (off to force one)
 
     def _plan(self, scene: Any, world: Any, expander: Any = None) -> Any:
         from namo_bt.planning.namo import plan_namo
 
         plan = plan_namo(scene_with_world(scene, world), planner=self.planner, seed=self.seed, expander=expander,
-                         pusher=self.pusher)
+                         pusher=self.pusher, prune=self.prune)
         self.plans.append(plan)
         return plan
 

@@ -1,7 +1,9 @@
 """Manipulation-feasible obstacle relocation (paper Sec. III-B-2, Eq. 6-9).
 
-For a key blocker, candidate targets are sampled in progressively expanded rings around the box (near
-first, several yaws). Each candidate goes through, cheapest check first:
+For a key blocker, candidate targets come from :mod:`namo_bt.planning.placements` (a lattice over all the
+space the box can reach, in levels of geodesic distance, near first, several yaws) and are evaluated
+best-first by their lower bound on J_man until no candidate can beat the best one found. Each candidate
+goes through, cheapest check first:
 
 1. placement: inside the bounds, clear of fixed obstacles and other movables, outside the protected route
    corridor (``protect``);
