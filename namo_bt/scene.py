@@ -494,9 +494,3 @@ def overlap_text(a: Polygon, b: Polygon) -> str:
     depth = max((b.exterior.distance(p) for p in pts), default=0.0)
     depth = max(depth, max((a.exterior.distance(p) for p in pts), default=0.0))
     return f"overlap {inter.area * 1e4:.1f} cm^2, {depth * 100:.1f} cm deep"
-
-
-def goal_covering_movables(scene: Scene) -> list[str]:
-    """Movables the robot footprint at the goal overlaps (they must be moved off the goal first)."""
-    fp = footprint_polygon(scene.robot.goal, scene.robot.footprint)
-    return [m.id for m in scene.movable if fp.intersection(m.polygon).area > OVERLAP_TOLERANCE]

@@ -129,23 +129,3 @@ class ExactObstacles:
             known[i] = v
             memo[keys[i]] = v
         return np.array(known, dtype=bool)
-
-    def overlaps(self, pose: Sequence[float], half_length: float, half_width: float
-                 ) -> list[tuple[str, float, float]]:
-        """(id, overlap area m^2, penetration depth m) of every polygon the rectangle at ``pose`` overlaps;
-        the depth is how far the rectangle reaches into it (the polygon's distance-to-boundary of the
-        deepest overlapping point)."""
-        rect = Polygon(rectangle_corners(np.array([pose]), half_length, half_width)[0])
-        out = []
-        for k in self.tree.query(rect, predicate="intersects").tolist():
-            poly = self.polygons[k]
-            inter = poly.intersection(rect)
-            if inter.area <= 1e-9:
-                continue
-            depth = max(poly.exterior.distance(shapely.Point(p)) for p in _vertices(inter))
-            out.append((self.ids[k], float(inter.area), float(depth)))
-        return out
-
-
-def _vertices(geom: BaseGeometry) -> list[tuple[float, float]]:
-    return [c for p in _flatten([geom]) for c in p.exterior.coords]

@@ -150,12 +150,7 @@ class OccupancyGrid:
     def with_polygons(self, polygons: Iterable[BaseGeometry]) -> OccupancyGrid:
         """A copy with more polygons marked occupied (cheap way to add boxes to a fixed-obstacle grid)."""
         polygons = list(polygons)
-        exact = None if self.exact is None else self.exact.with_polygons(polygons)
-        core = None if self.core is None else self.core.copy()
-        grid = OccupancyGrid(self.bounds, self.resolution, self.occupied.copy(), exact, core)
-        for poly in polygons:
-            grid._rasterize(poly)
-        return grid
+        return self.with_stamps([st for poly in polygons for st in self.stamps(poly)], polygons)
 
     def fresh_copy(self) -> OccupancyGrid:
         """The same grid without any cached derived data (to time or repeat queries from scratch)."""

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from shapely.geometry import Polygon
 
-from namo_bt.contact import ContactMode, inward_normal, select_face
+from namo_bt.contact import ContactMode, select_face
 from namo_bt.geometry import Pose2, footprint_polygon, wrap_angle
 from namo_bt.planning.blockers import sweep_corridor
 from namo_bt.planning.box_raster import ObstacleRaster, path_length
@@ -72,10 +72,6 @@ class RelocationParams:
     def pusher(self) -> Pusher:
         """The pusher the relocations are planned for (``push.pusher``)."""
         return self.push.pusher
-
-    def alpha_bound(self, world: Scene, distance: float) -> float:
-        """Lower bound on J_man of any target farther than ``distance`` (m) from the box (geodesic)."""
-        return world.planner.alpha * distance
 
     def for_pusher(self, kind: str | Pusher | None) -> RelocationParams:
         """These parameters planning for ``kind`` (a name or capability; None keeps the current one)."""
@@ -208,18 +204,6 @@ class _Planner:
         poly = self.box.polygon
         gaps = [poly.distance(p) for p in polys] + [poly.distance(self.bounds_poly.exterior)]
         return max(0.0, min(gaps, default=1.0) - 1e-6)
-
-    def pushable_towards(self, target: Pose2) -> bool:
-        """Whether a face the robot can reach first pushes the box roughly towards ``target`` (targets that
-        need a switch before the first useful push are tried last)."""
-        e = np.array(self.box.pose.to_local(target.x, target.y))
-        norm = float(np.linalg.norm(e))
-        if norm < 1e-9:
-            return True
-        for k, mode in enumerate(self.search.table.modes):
-            if self.approachable[k] and float(inward_normal(mode.face) @ e) > 0.3 * norm:
-                return True
-        return False
 
     def separation_culprits(self) -> tuple[str, ...]:
         """Movables that cut the robot off from the box's usable faces: each one whose removal alone
