@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import datetime
 import logging
-import shutil
 import signal
 import sys
 import threading
@@ -75,6 +74,36 @@ class MissionConfig:
     animation: bool = True                    # run.gif
     handle_signals: bool = True               # SIGINT/SIGTERM preempt the mission (main thread only)
     hooks: list[Callable[[Any], None]] = field(default_factory=list)   # extra executive hooks (tests)
+    tree: str | Path = "mission"              # tree file, or a built-in tree name (trees/<name>.xml)
+    main_tree: str | None = None              # BehaviorTree ID to run (default: the file's main tree)
+    dry_run: bool = False                     # every skill leaf scripted, no backend (namo_bt.dry_run)
+    force: bool = False                       # --out may be a non-empty directory: clear it first
+
+
+#: implementations that need no backend: what a dry run may swap a skill leaf to
+DRY_RUN_IMPLS = ("scripted", "instant", "failure", "observe")
+
+
+def mission_substitution(config: MissionConfig) -> Substitution:
+    """The user's rules, then (for a dry run) every other skill leaf scripted."""
+    from namo_bt.bt.substitution import Rule
+
+    user = config.substitution or Substitution()
+    if not config.dry_run:
+        return user
+    for rule in user.rules:
+        if rule.impl not in DRY_RUN_IMPLS:
+            raise UserError(f"{rule.origin}: a dry run has no backend, so skill leaves can only be "
+                            f"{', '.join(DRY_RUN_IMPLS)} (not {rule.impl!r})")
+    return user.extend(Substitution([Rule("scripted", category="skill", origin="--dry-run", required=False)]))
+
+
+def substitutions_of(tree: Any) -> list[dict[str, str]]:
+    """Every leaf that does not run its registered default: node path, type, implementation, rule."""
+    if tree is None:
+        return []
+    return [{"node": n.path, "type": n.node_id, "impl": n.impl, "rule": n.rule}
+            for n in tree.nodes if n.rule is not None]
 
 
 def default_out_dir(scene_name: str) -> Path:
@@ -263,9 +292,9 @@ class Mission:
     def __init__(self, config: MissionConfig):
         self.config = config
         self.scene: Scene | None = None
-        self.backend: Any = None           # BackendProcess when spawned
-        self.client: Any = None
+        self.session: Any = None           # BackendSession, or DryRunSession for --dry-run
         self.link: Any = None
+        self.tree: Any = None              # the LoadedTree
         self.executive: Any = None
         self.source: Any = None
         self.planning: Any = None
@@ -332,69 +361,18 @@ class Mission:
 
     # -- backend ----------------------------------------------------------------------------------
     def _start_backend(self, scene: Scene) -> None:
-        from namo_bt.skills.link import BackendLink
-        from namo_bt.transport.client import BackendClient, BackendError
-        from namo_bt.transport.spawn import spawn_backend
+        from namo_bt.backend_session import BackendOptions, BackendSession
+        from namo_bt.dry_run import DryRunSession
 
         c = self.config
-        if c.connect:
-            self.client = BackendClient.connect(c.connect, c.robot)
-            info = self.client.require_backend(timeout=c.connect_timeout_s)
-            if info.kind == "sim":
-                info = self.client.load_scene(scene, seed=c.seed)
+        if c.dry_run:
+            self.session = DryRunSession()
         else:
-            self._say(f"starting the PyBullet backend ({'real time' if c.realtime else 'lock-step'})")
-            extra = ("--physics", c.physics) if c.physics != "default" else ()
-            self.backend = spawn_backend(scene, realtime=c.realtime, seed=c.seed, robot=c.robot, extra_args=extra)
-            self.client = self.backend.client()
-            info = self.client.require_backend(timeout=10.0)
-        missing = [b.id for b in scene.movable if b.id not in info.objects]
-        if missing:
-            raise BackendError(f"the backend's scene '{info.scene}' lacks the box(es) {', '.join(missing)} "
-                               f"of {scene.name}")
-        self.link = BackendLink(self.client, scene, info=info)
-        self.link.sense()
-        self.client.on_liveliness(self._on_liveliness)
-
-    def _on_liveliness(self, up: bool, backend_id: str) -> None:
-        if not up and not self.client.alive:
-            self._lost_id = backend_id
-            if self.backend is not None and not self.backend.running():
-                self.preempt(f"backend lost: {backend_id} exited (killed or crashed?)")
-
-    def _liveliness_hook(self, executive: Any) -> None:
-        """After a tick without a backend: pause until it is back (a missed lease on a loaded machine), or
-        stop the mission when it does not return within ``backend_grace_s`` or its process is gone."""
-        if self.client.alive or self._preempt_reason:
-            return
-        backend_id = getattr(self, "_lost_id", "the backend")
-        deadline = time.monotonic() + self.config.backend_grace_s
-        while time.monotonic() < deadline and not self._preempt_reason:
-            if self.backend is not None and not self.backend.running():
-                self.preempt(f"backend lost: {backend_id} exited (killed or crashed?)")
-                return
-            if self.client.alive:
-                log.warning("backend %s is back after a missed liveliness lease", backend_id)
-                return
-            time.sleep(0.05)
-        self.preempt(f"backend lost: {backend_id} stopped answering for {self.config.backend_grace_s:g} s")
-
-    def _stop_backend(self) -> None:
-        if self.client is not None:
-            try:
-                if self.client.alive:
-                    self.link.command_zero_velocity()
-            except Exception as exc:  # noqa: BLE001 - shutting down: report, never raise
-                log.warning("stop command failed: %s", exc)
-        if self.backend is not None and self.out_dir is not None:
-            try:
-                shutil.copyfile(self.backend.log_path, self.out_dir / "backend.log")
-            except OSError:
-                pass
-        if self.client is not None:
-            self.client.close()
-        if self.backend is not None:
-            self.backend.stop()
+            options = BackendOptions(c.connect, c.realtime, c.physics, c.seed, c.robot, c.connect_timeout_s,
+                                     c.backend_grace_s)
+            self.session = BackendSession(options, self.preempt, self._say)
+        self.session.start(scene)
+        self.link = self.session.link
 
     # -- tree --------------------------------------------------------------------------------------
     def _build_executive(self, scene: Scene) -> Any:
@@ -410,9 +388,10 @@ class Mission:
 
         c = self.config
         registry = default_registry()
-        # WorldConsistent reads the chosen world source; so does ObserveWorld with perception
-        register_world_leaves(registry, observe_default=c.perception == "apriltag", consistent_default=True)
-        tree = load_tree("mission", registry=registry, substitution=c.substitution)
+        # ObserveWorld and WorldConsistent read the chosen world source (which reconciles with the scene)
+        register_world_leaves(registry, observe_default=True, consistent_default=True)
+        tree = load_tree(c.tree, registry=registry, substitution=mission_substitution(c), main_tree=c.main_tree)
+        self.tree = tree
         self.source = make_world_source(c.perception, self.link, scene)
         self.planning = MissionPlanningService(planner=c.planner, seed=c.seed,
                                                expander=build_expander(not c.dependency_expansion),
@@ -420,12 +399,16 @@ class Mission:
                                                prune=c.hypothesis is None)
         assert self.out_dir is not None
         self._jsonl = JsonlSink(self.out_dir / "tree.jsonl")
-        self._publisher = ZenohSnapshotPublisher(self.client.session, c.robot)
+        sinks: list[Any] = [self._jsonl]
+        if self.session.session is not None:
+            self._publisher = ZenohSnapshotPublisher(self.session.session, c.robot)
+            sinks.append(self._publisher)
         self.recorder = Recorder(self.link)
         self.recorder.attach(tree)
         self.recorder()
         self.progress = ProgressLine(self) if not c.quiet and not c.verbose else None
-        hooks: list[Any] = [self.recorder, SnapshotLogger([self._jsonl, self._publisher]), self._liveliness_hook]
+        hooks: list[Any] = [self.recorder, SnapshotLogger(sinks),
+                            self.session.liveliness_hook(lambda: bool(self._preempt_reason))]
         if self.progress is not None:
             hooks.append(self.progress)
         if c.verbose:
@@ -435,10 +418,12 @@ class Mission:
         hooks += list(c.hooks)
         self.clock = MissionClock(lambda: self.link.last.time if self.link.last is not None else None)
         lockstep = self.link.lockstep
+        if c.dry_run:
+            sleep, period = self._dry_run_sleep, self.link.control_period
+        else:
+            sleep, period = (self._lockstep_sleep, 1e-6) if lockstep else (time.sleep, self.link.control_period)
         executive = Executive(
-            tree, robot=self.link, planning=self.planning, clock=self.clock,
-            sleep=self._lockstep_sleep if lockstep else time.sleep,
-            period_s=1e-6 if lockstep else self.link.control_period,
+            tree, robot=self.link, planning=self.planning, clock=self.clock, sleep=sleep, period_s=period,
             blackboard={K.SCENE: scene, K.GOAL: scene.robot.goal, K.REPLANS: 0, K.LLM_CALLS: 0},
             hooks=hooks, controller=c.controller, world_source=self.source,
             # lock-step: plan the skills' paths inline, so the world waits for them (reproducible runs)
@@ -460,6 +445,14 @@ class Mission:
         if last is getattr(self, "_slept_on", None):
             time.sleep(0.01)
         self._slept_on = last
+
+    def _dry_run_sleep(self, dt: float) -> None:
+        """Dry run: the world's clock moves one period per tick while a skill acts; while only planning
+        runs, the world waits (as in lock-step) and the executive idles instead of spinning."""
+        if any(n.category == "skill" and n.behaviour.status == Status.RUNNING for n in self.tree.nodes):
+            self.link.advance(dt)
+        else:
+            time.sleep(0.01)
 
     def _install_signals(self) -> dict[int, Any]:
         if not self.config.handle_signals or threading.current_thread() is not threading.main_thread():
@@ -541,22 +534,8 @@ class Mission:
 
     def _final_observation(self) -> None:
         """Command the robot to stop, then observe once more (for the report)."""
-        self.robot_stopped: bool | None = None
-        if self.link is None:
-            return
-        try:
-            if self.client.alive:
-                self.link.command_zero_velocity()
-                deadline = time.monotonic() + (0.0 if self.link.lockstep else 1.0)
-                while True:
-                    self.link.sense()
-                    state = self.client.latest_state()
-                    self.robot_stopped = state is not None and max(abs(v) for v in state.tracks_cmd) < 1e-6
-                    if self.robot_stopped or time.monotonic() >= deadline:
-                        break
-                    time.sleep(0.05)
-        except UserError as exc:
-            log.warning("final observation failed: %s", exc)
+        if self.session is not None:
+            self.session.final_observation()
         if self.recorder is not None:
             self.recorder()
 
@@ -569,7 +548,8 @@ class Mission:
                     closer.close()
                 except Exception as exc:  # noqa: BLE001
                     log.warning("closing %s: %s", type(closer).__name__, exc)
-        self._stop_backend()
+        if self.session is not None:
+            self.session.stop(self.out_dir)
 
     # -- report -------------------------------------------------------------------------------------
     def _make_report(self, outcome: Any, error: str, wall: float) -> MissionReport:
@@ -609,15 +589,20 @@ class Mission:
             collisions_with_fixed=traj.collisions_with_fixed(scene), plans=len(plans),
             ticks=outcome.ticks if outcome is not None else 0,
             faults=[str(f) for f in (outcome.faults if outcome is not None else [])],
-            execution_failures=list(failures), robot_stopped=getattr(self, "robot_stopped", None),
+            execution_failures=list(failures),
+            robot_stopped=self.session.robot_stopped if self.session is not None else None,
             settings={"controller": c.controller, "pusher": c.pusher, "plan_pusher": c.plan_pusher or c.pusher,
                       "hypothesis": c.hypothesis,
                       "perception": c.perception, "planner": c.planner,
-                      "seed": c.seed, "backend": c.connect or ("spawned, real time" if c.realtime else
-                                                                "spawned, lock-step"),
+                      "seed": c.seed,
+                      "backend": "none (dry run)" if c.dry_run else c.connect or (
+                          "spawned, real time" if c.realtime else "spawned, lock-step"),
+                      "tree": self.tree.file if self.tree is not None else str(c.tree),
+                      "main_tree": self.tree.main_tree if self.tree is not None else c.main_tree,
                       "physics": self.link.info.physics if self.link is not None else c.physics,
                       "dependency_expansion": c.dependency_expansion,
-                      "backend_pid": self.backend.pid if self.backend is not None else None},
+                      "backend_pid": self.session.pid if self.session is not None else None},
+            substitutions=substitutions_of(self.tree),
         )
         if status == "SUCCESS":
             if goal_reached(report):

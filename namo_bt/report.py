@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -82,6 +83,7 @@ class MissionReport:
     execution_failures: list[str] = field(default_factory=list)   # skill leaf failures, in order
     robot_stopped: bool | None = None             # zero track speed confirmed by the backend at the end
     settings: dict[str, Any] = field(default_factory=dict)
+    substitutions: list[dict[str, str]] = field(default_factory=list)   # leaves swapped from their default
     files: dict[str, str] = field(default_factory=dict)
 
     @property
@@ -130,16 +132,13 @@ class MissionReport:
             "execution_failures": list(self.execution_failures),
             "robot_stopped": self.robot_stopped,
             "settings": dict(self.settings),
+            "substitutions": [dict(x) for x in self.substitutions],
             "files": dict(self.files),
         }
 
     def write(self, path: str | Path) -> Path:
-        path = Path(path)
-        try:
-            path.write_text(json.dumps(self.to_json(), indent=1) + "\n", encoding="utf-8")
-        except OSError as exc:
-            raise UserError(f"{path}: cannot write the report ({exc.strerror})") from None
-        return path
+        """Write the report atomically: a reader (or a second Ctrl-C) never sees half a file."""
+        return write_json_atomically(path, self.to_json(), "the report")
 
     def summary(self) -> str:
         """A few human lines for the terminal."""
@@ -158,6 +157,22 @@ class MissionReport:
             if o.target is not None:
                 lines.append(f"  {o.id}: target error {f(o.error_m, 'm', '.3f')} / {f(o.error_deg, 'deg', '.1f')}")
         return "\n".join(lines)
+
+
+def write_json_atomically(path: str | Path, data: Any, what: str) -> Path:
+    """``data`` as JSON in ``path``, through a temporary file in the same directory and a rename."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as exc:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise UserError(f"{path}: cannot write {what} ({exc.strerror})") from None
+    return path
 
 
 def _pose(p: Pose2 | None) -> list[float] | None:

@@ -11,6 +11,11 @@
 Both sources give ``observe() -> {"robot": Pose2, "objects": {id: Pose2}}`` (the blackboard's ``world``)
 and ``deviations(expected) -> [reason, ...]`` for boxes that are observed away from where the plan
 expects them.
+
+Observations are reconciled with the scene (:func:`reconcile_with_scene`): a pose within the sensor
+tolerance of its scene pose *is* the scene pose. A simulator reports its boxes a tenth of a millimetre off
+the scene after settling; a plan must not depend on that, so `plan SCENE` and `run SCENE` (spawned or
+connected) plan on the same world and select the same plan.
 """
 
 from __future__ import annotations
@@ -34,6 +39,25 @@ log = logging.getLogger(__name__)
 
 PERCEPTION_MODES = ("ground-truth", "apriltag")
 
+#: how far an observed pose may be from its scene pose and still be the scene pose (sensor tolerance)
+RECONCILE_XY_M = 0.005
+RECONCILE_YAW_RAD = math.radians(0.5)
+
+
+def _near(a: Pose2, b: Pose2) -> bool:
+    return a.distance_to(b) <= RECONCILE_XY_M and abs(wrap_angle(a.yaw - b.yaw)) <= RECONCILE_YAW_RAD
+
+
+def reconcile_with_scene(scene: Scene, robot: Pose2, objects: dict[str, Pose2]) -> dict[str, Any]:
+    """The world ``{"robot", "objects"}`` with every pose within sensor tolerance of the scene's replaced
+    by the scene's (the robot's start, each box's initial pose); poses farther away are kept as observed."""
+    if robot is not None and _near(robot, scene.robot.start):
+        robot = scene.robot.start
+    initial = {m.id: m.pose for m in scene.movable}
+    out = {box_id: initial[box_id] if box_id in initial and _near(pose, initial[box_id]) else pose
+           for box_id, pose in objects.items()}
+    return {"robot": robot, "objects": out}
+
 #: what the plan expects of one box: a pose, or several acceptable poses (e.g. not yet pushed, or done)
 Expected = Pose2 | list[Pose2]
 
@@ -49,7 +73,7 @@ class GroundTruthSource:
 
     def observe(self) -> dict[str, Any]:
         obs = self.link.sense() if self.link.last is None else self.link.last
-        return {"robot": obs.base, "objects": dict(obs.boxes)}
+        return reconcile_with_scene(self.scene, obs.base, dict(obs.boxes))
 
     def deviations(self, expected: dict[str, Expected], tol_xy: float = 0.15,
                    tol_yaw: float = math.radians(15.0), loose: frozenset[str] = frozenset()) -> list[str]:
@@ -133,7 +157,7 @@ class AprilTagSource:
         obs = self.link.last or self.link.sense()
         objects = {b.id: b.pose for b in self.scene.movable}
         objects.update(self.box_poses())
-        return {"robot": obs.base, "objects": objects}
+        return reconcile_with_scene(self.scene, obs.base, objects)
 
     def deviations(self, expected: dict[str, Expected], tol_xy: float = 0.15,
                    tol_yaw: float = math.radians(15.0), loose: frozenset[str] = frozenset()) -> list[str]:

@@ -124,8 +124,12 @@ class ScriptedSkill(SkillBehaviour):
         if letter == "E":
             raise ScriptError(f"scripted exception in {self.name}")
         status = _LETTERS.get(letter, Status.SUCCESS)
-        if status == Status.SUCCESS and self.node_id in EFFECTS:
-            EFFECTS[self.node_id](self.ports, self.robot)
+        if status == Status.SUCCESS:
+            if self.node_id in EFFECTS:
+                EFFECTS[self.node_id](self.ports, self.robot)
+            apply = getattr(self.robot, "apply_scripted", None)    # a dry-run world moves as the skill would
+            if apply is not None:
+                apply(self.node_id, self.ports)
         return status
 
 

@@ -38,7 +38,7 @@ def test_mission_tree_loads_from_trees_dir():
 @pytest.mark.parametrize(("body", "line", "node", "message"), [
     ('<Navigate name="N" speed="3"/>', 3, "<Navigate> 'N'", "unknown port(s) speed"),
     ('<Navigate position_tolerance_m="fast"/>', 3, "<Navigate>", "expects a float"),
-    ('<Navigate route="{no_such_key}"/>', 3, "<Navigate>", "unknown blackboard key 'no_such_key'"),
+    ('<Navigate route="{no_such_key}"/>', 3, "<Navigate>", "reads blackboard key 'no_such_key', which no node writes"),
     ('<Navigate route="{goal}"/>', 3, "<Navigate>", "has type list[Pose2] but key 'goal' holds Pose2"),
     ('<Navigate route="a,b"/>', 3, "<Navigate>", "must be a blackboard reference"),
     ('<Sequence>\n<Teleport/>\n</Sequence>', 4, "<Teleport>", "unknown node type 'Teleport'"),
@@ -62,14 +62,26 @@ def test_errors_name_file_line_and_node(body, line, node, message):
     assert message in text
 
 
-def test_custom_nodes_must_be_declared_in_the_model_with_registered_ports():
-    with pytest.raises(LoadError, match=r"t\.xml:3: <Navigate>: custom node is not declared"):
-        load("<Navigate/>", model="")
+def test_the_model_is_optional_but_must_agree_with_the_registry():
+    tree = load("<Navigate/>", model="")          # BT.CPP does not require a <TreeNodesModel>
+    assert tree.nodes[0].node_id == "Navigate"
     bad = '<TreeNodesModel><Action ID="Navigate"><input_port name="route"/></Action></TreeNodesModel>'
-    with pytest.raises(LoadError, match=r"t\.xml:5: <Navigate>: model ports differ"):
+    with pytest.raises(LoadError, match=r"t\.xml:5: <Navigate>: the model's ports \[route\(input\)\] differ "
+                                        r"from the registered ports \[goal\(input\), position_tolerance_m"):
         load("<Navigate/>", model=bad)
     with pytest.raises(LoadError, match="declared in TreeNodesModel but unknown node type 'Laser'"):
         load("<Navigate/>", model=NAV_MODEL.replace("</TreeNodesModel>", '<Action ID="Laser"/></TreeNodesModel>'))
+    typed = NAV_MODEL.replace('<input_port name="position_tolerance_m"/>',
+                              '<input_port name="position_tolerance_m" type="int"/>')
+    with pytest.raises(LoadError, match="port 'position_tolerance_m' is type int in the model but float in the "
+                                        "registry"):
+        load("<Navigate/>", model=typed)
+    bt_cpp = NAV_MODEL.replace('<input_port name="position_tolerance_m"/>',
+                               '<input_port name="position_tolerance_m" type="double"/>')
+    assert load("<Navigate/>", model=bt_cpp).nodes[0].node_id == "Navigate"    # BT.CPP's spelling of float
+    kind = NAV_MODEL.replace('<Action ID="Navigate">', '<Condition ID="Navigate">').replace("</Action>", "</Condition>")
+    with pytest.raises(LoadError, match="the model declares a Condition, the registry has a Action"):
+        load("<Navigate/>", model=kind)
 
 
 @pytest.mark.parametrize(("xml", "message"), [
@@ -79,7 +91,8 @@ def test_custom_nodes_must_be_declared_in_the_model_with_registered_ports():
     (b'<root BTCPP_format="3"><BehaviorTree ID="T"><Navigate/></BehaviorTree></root>', 'BTCPP_format="4"'),
     (b'<tree BTCPP_format="4"/>', "top element must be <root>"),
     (b'<root BTCPP_format="4"/>', "no <BehaviorTree>"),
-    (b'<root BTCPP_format="4"><include path="x.xml"/></root>', "<include> is not supported"),
+    (b'<root BTCPP_format="4"><include path="x.xml"/></root>', "cannot read included file"),
+    (b'<root BTCPP_format="4"><include ros_pkg="p" path="x.xml"/></root>', "ros_pkg includes need ROS"),
     (b'<root BTCPP_format="4"><BehaviorTree ID="A"><AlwaysSuccess/></BehaviorTree>'
      b'<BehaviorTree ID="B"><AlwaysSuccess/></BehaviorTree></root>', "set main_tree_to_execute"),
     (b'<root BTCPP_format="4">' + b"<Sequence>" * 80 + b"</Sequence>" * 80 + b"</root>", "nested deeper than"),

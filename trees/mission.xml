@@ -40,7 +40,8 @@
 
   <BehaviorTree ID="Execute">
     <ReactiveSequence name="MonitoredExecution">
-      <WorldConsistent name="WorldConsistent" relocations="{relocations}" index="{relocation_index}" tolerance_m="0.15"/>
+      <WorldConsistent name="WorldConsistent" relocations="{relocations}" index="{relocation_index}"
+                       tolerance_m="{deviation_m}"/>
       <IfThenElse name="DetourOrInteract">
         <IsStrategy name="ExecuteNavigationOnly" strategy="{strategy}" expected="navigation-only"/>
         <Navigate name="NavigateDetour" route="{route}" goal="{goal}"/>
@@ -72,6 +73,9 @@
   </BehaviorTree>
 
   <TreeNodesModel>
+    <SubTree ID="Execute">
+      <input_port name="deviation_m" type="float" default="0.15">how far a box may stray from its plan</input_port>
+    </SubTree>
     <Action ID="ObserveWorld">
       <output_port name="world" type="World">observed robot and object poses</output_port>
     </Action>

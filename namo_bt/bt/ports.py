@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import py_trees
 
-from namo_bt.bt.keys import KEYS
+from namo_bt.bt.keys import KEYS, KeySpec
 
 IN, OUT, INOUT = "input", "output", "inout"
 SCALAR_TYPES = ("int", "float", "bool", "str")
@@ -107,8 +108,65 @@ def parse_literal(text: str, port: PortSpec) -> Any:
     return value
 
 
-def bind_port(port: PortSpec, text: str | None) -> BoundValue:
-    """Check one port's attribute (None: not given, use the default) and bind it."""
+#: type names a model (e.g. one Groot2 or BT.CPP wrote) may use for ours
+TYPE_ALIASES = {"std::string": "str", "string": "str", "double": "float", "float": "float", "int": "int",
+                "unsigned": "int", "uint": "int", "long": "int", "bool": "bool", "boolean": "bool"}
+
+#: ``resolve(key) -> (key, None)`` for a blackboard key or ``(None, text)`` for a literal (SubTree remapping)
+Resolver = Callable[[str], tuple[str | None, str | None]]
+
+
+@dataclass
+class KeyTable:
+    """The blackboard keys one loaded tree may use: the built-in ones and those the tree declares.
+
+    A key a tree names that is not built in is typed on first use, as BT.CPP's blackboard types an entry
+    when a port first creates it: the port's type (or a SubTree model port's ``type``) becomes the key's;
+    every later port on that key must agree.
+    """
+
+    specs: dict[str, KeySpec] = field(default_factory=lambda: dict(KEYS))
+    origin: dict[str, str] = field(default_factory=dict)     # declared key -> where it was first typed
+    written: set[str] = field(default_factory=set)           # keys some output port sets
+    current: str = ""                                        # the node being bound, for messages
+    current_at: tuple[str, int, str] = ("", 0, "")           # (file, line, node label) of that node
+    origin_at: dict[str, tuple[str, int, str]] = field(default_factory=dict)
+
+    def declared(self) -> dict[str, KeySpec]:
+        """The keys this tree added to the built-in ones."""
+        return {k: v for k, v in self.specs.items() if k not in KEYS}
+
+    def unwritten(self) -> list[str]:
+        """Declared keys that ports read but nothing writes (a typo, or a missing producer)."""
+        return [k for k in self.declared() if k not in self.written]
+
+    def check(self, key: str, type_name: str, where: str, direction: str = IN) -> None:
+        """Type ``key`` on first use, or check ``type_name`` against its type (raises :class:`PortError`)."""
+        if direction != IN:
+            self.written.add(key)
+        spec = self.specs.get(key)
+        if spec is None:
+            here = f"{self.current} {where}".strip()
+            self.specs[key] = KeySpec(key, type_name, f"declared by the tree ({here})")
+            self.origin[key] = here
+            self.origin_at[key] = self.current_at
+            return
+        if type_name == "any" or spec.type == "any":
+            if spec.type == "any" and type_name != "any" and key in self.origin:
+                self.specs[key] = KeySpec(key, type_name, spec.doc)      # an untyped declaration gets typed
+            return
+        if type_name != spec.type:
+            first = f" (typed {spec.type} by {self.origin[key]})" if key in self.origin else ""
+            raise PortError(f"{where} has type {type_name} but key '{key}' holds {spec.type}{first}")
+
+
+def bind_port(port: PortSpec, text: str | None, keys: KeyTable | None = None,
+              resolve: Resolver | None = None) -> BoundValue:
+    """Check one port's attribute (None: not given, use the default) and bind it.
+
+    ``keys`` types and checks blackboard keys (default: the built-in keys only); ``resolve`` maps a key
+    written inside a SubTree to the key (or literal) it is remapped to.
+    """
     if text is None:
         if port.required:
             raise PortError(f"missing required port '{port.name}' ({port.type})")
@@ -118,26 +176,37 @@ def bind_port(port: PortSpec, text: str | None) -> BoundValue:
         else:
             return BoundValue(literal=default)
     key = blackboard_ref(text, port)
+    if key is not None and resolve is not None:
+        key, literal = resolve(key)
+        if key is None:
+            if port.direction != IN:
+                raise PortError(f"{port.direction} port '{port.name}' is remapped to the literal {literal!r}; "
+                                f"it needs a blackboard key")
+            return BoundValue(literal=parse_literal(literal or "", port))
     if key is None:
         if port.direction != IN:
             raise PortError(f"{port.direction} port '{port.name}' needs a blackboard reference like {{key}}, got {text!r}")
         return BoundValue(literal=parse_literal(text, port))
-    spec = KEYS.get(key)
-    if spec is None:
-        raise PortError(f"port '{port.name}' references unknown blackboard key '{key}' (see namo_bt.bt.keys)")
-    if port.type not in ("any", spec.type):
-        raise PortError(f"port '{port.name}' has type {port.type} but key '{key}' holds {spec.type}")
+    if keys is None:
+        spec = KEYS.get(key)
+        if spec is None:
+            raise PortError(f"port '{port.name}' references unknown blackboard key '{key}' (see namo_bt.bt.keys)")
+        if port.type not in ("any", spec.type):
+            raise PortError(f"port '{port.name}' has type {port.type} but key '{key}' holds {spec.type}")
+    else:
+        keys.check(key, port.type, f"port '{port.name}'", port.direction)
     return BoundValue(key=key)
 
 
-def bind_ports(specs: tuple[PortSpec, ...], attrs: dict[str, str]) -> dict[str, BoundValue]:
+def bind_ports(specs: tuple[PortSpec, ...], attrs: dict[str, str], keys: KeyTable | None = None,
+               resolve: Resolver | None = None) -> dict[str, BoundValue]:
     """Bind every declared port; unknown attributes are errors."""
     names = {p.name for p in specs}
     unknown = sorted(set(attrs) - names)
     if unknown:
         allowed = ", ".join(sorted(names)) or "none"
         raise PortError(f"unknown port(s) {', '.join(unknown)} (declared: {allowed})")
-    return {p.name: bind_port(p, attrs.get(p.name)) for p in specs}
+    return {p.name: bind_port(p, attrs.get(p.name), keys, resolve) for p in specs}
 
 
 @dataclass

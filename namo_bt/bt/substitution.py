@@ -11,8 +11,8 @@ Rules file (YAML)::
       - category: skill                 # every skill leaf
         impl: scripted
 
-The short form ``swap: {PushWithSwitching: scripted}`` and the CLI form ``--swap NODE=IMPL`` are
-equivalent. The first matching rule wins. A rule that matches no leaf, or names an implementation
+The short form ``swap: {PushWithSwitching: scripted}`` and the CLI forms ``--swap NODE=IMPL`` and
+``--swap category:skill=IMPL`` are equivalent. The first matching rule wins. A rule that matches no leaf, or names an implementation
 the node type does not have, is a load error.
 """
 
@@ -25,6 +25,9 @@ from pathlib import Path
 import yaml
 
 from namo_bt.errors import UserError
+
+#: the leaf categories a rule may name (registry node categories)
+CATEGORIES = ("skill", "decision", "builtin")
 
 
 class SubstitutionError(UserError):
@@ -39,6 +42,7 @@ class Rule:
     match: str | None = None
     category: str | None = None
     origin: str = "rule"
+    required: bool = True          # a rule that matches no leaf is an error (not so for built-in rules)
 
     def matches(self, node_id: str, name: str, path: str, category: str) -> bool:
         if self.category is not None and self.category != category:
@@ -63,18 +67,25 @@ class Substitution:
         return None
 
     def unused(self) -> list[Rule]:
-        return [r for i, r in enumerate(self.rules) if i not in self.used]
+        return [r for i, r in enumerate(self.rules) if i not in self.used and r.required]
 
     def extend(self, other: Substitution) -> Substitution:
         return Substitution(self.rules + other.rules)
 
 
 def parse_swap(option: str) -> Rule:
-    """``NODE=IMPL`` from the command line."""
+    """``NODE=IMPL`` or ``category:CATEGORY=IMPL`` from the command line."""
     node, sep, impl = option.partition("=")
     if not sep or not node.strip() or not impl.strip():
-        raise SubstitutionError(f"--swap {option!r}: expected NODE=IMPL")
-    return Rule(impl=impl.strip(), match=node.strip(), origin=f"--swap {option}")
+        raise SubstitutionError(f"--swap {option!r}: expected NODE=IMPL or category:CATEGORY=IMPL")
+    node = node.strip()
+    if node.startswith("category:"):
+        category = node[len("category:"):].strip()
+        if category not in CATEGORIES:
+            raise SubstitutionError(f"--swap {option!r}: unknown category {category!r} "
+                                    f"(expected one of {', '.join(CATEGORIES)})")
+        return Rule(impl=impl.strip(), category=category, origin=f"--swap {option}")
+    return Rule(impl=impl.strip(), match=node, origin=f"--swap {option}")
 
 
 def from_swaps(options: list[str] | None) -> Substitution:

@@ -24,7 +24,17 @@ from namo_bt.world_source import PERCEPTION_MODES
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", metavar="SCENE", help="built-in scene name (e.g. paper-scene-1) or a scene YAML file")
     parser.add_argument("--report", metavar="FILE.json", help="also write the report to FILE.json")
-    parser.add_argument("--out", metavar="DIR", help="output directory (default runs/<scene>-<timestamp>/)")
+    parser.add_argument("--out", metavar="DIR", help="output directory (default runs/<scene>-<timestamp>/); "
+                                                      "must be empty or new unless --force")
+    parser.add_argument("--force", action="store_true", help="clear a non-empty --out directory first")
+    parser.add_argument("--tree", metavar="FILE", default="mission",
+                        help="mission tree: a BT.CPP v4 XML file or a built-in tree name (default mission; "
+                             "also plan_then_execute, two_attempts)")
+    parser.add_argument("--main-tree", metavar="ID", help="the BehaviorTree of FILE to run (default: its "
+                                                           "main_tree_to_execute)")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="run the real tree and planner with every skill leaf scripted and no backend "
+                             "(a scripted skill moves the world as planned; see --swap for other outcomes)")
     parser.add_argument("--connect", metavar="ENDPOINT",
                         help="use the backend running at ENDPOINT (e.g. tcp/127.0.0.1:7447) instead of starting one")
     parser.add_argument("--realtime", action="store_true", help="run the started simulator in real time (default lock-step)")
@@ -63,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
         substitution=substitution_from_args(args), dependency_expansion=not args.no_dependency_expansion,
         timeout_s=args.timeout, robot=args.robot, quiet=args.quiet, verbose=args.verbose,
         pictures=not args.no_pictures, animation=not (args.no_pictures or args.no_gif),
+        tree=args.tree, main_tree=args.main_tree, dry_run=args.dry_run, force=args.force,
     )
     report = run_mission(config)
     print(report.summary())
