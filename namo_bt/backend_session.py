@@ -58,7 +58,8 @@ class BackendSession:
     def pid(self) -> int | None:
         return self.backend.pid if self.backend is not None else None
 
-    def start(self, scene: Scene) -> None:
+    def start(self, scene: Scene, workdir: Path | None = None) -> None:
+        """Spawn (its scene file and log in ``workdir``) or connect, then check the scene's boxes."""
         from namo_bt.skills.link import BackendLink
         from namo_bt.transport.client import BackendClient, BackendError
         from namo_bt.transport.spawn import spawn_backend
@@ -72,7 +73,8 @@ class BackendSession:
         else:
             self.say(f"starting the PyBullet backend ({'real time' if o.realtime else 'lock-step'})")
             extra = ("--physics", o.physics) if o.physics != "default" else ()
-            self.backend = spawn_backend(scene, realtime=o.realtime, seed=o.seed, robot=o.robot, extra_args=extra)
+            self.backend = spawn_backend(scene, realtime=o.realtime, seed=o.seed, robot=o.robot, extra_args=extra,
+                                         workdir=workdir)
             self.client = self.backend.client()
             info = self.client.require_backend(timeout=10.0)
         missing = [b.id for b in scene.movable if b.id not in info.objects]
@@ -136,7 +138,7 @@ class BackendSession:
                     self.link.command_zero_velocity()
             except Exception as exc:  # noqa: BLE001 - shutting down: report, never raise
                 log.warning("stop command failed: %s", exc)
-        if self.backend is not None and out_dir is not None:
+        if self.backend is not None and out_dir is not None and self.backend.log_path.parent != out_dir:
             try:
                 shutil.copyfile(self.backend.log_path, out_dir / "backend.log")
             except OSError:

@@ -136,7 +136,7 @@ class DryRunSession:
         self.link: DryRunWorld | None = None
         self.robot_stopped: bool | None = None
 
-    def start(self, scene: Scene) -> None:
+    def start(self, scene: Scene, workdir: Any = None) -> None:
         self.link = DryRunWorld(scene)
 
     def liveliness_hook(self, stopping: Any) -> Any:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import datetime
 import logging
+import shutil
 import signal
 import sys
 import threading
@@ -104,6 +105,18 @@ def substitutions_of(tree: Any) -> list[dict[str, str]]:
         return []
     return [{"node": n.path, "type": n.node_id, "impl": n.impl, "rule": n.rule}
             for n in tree.nodes if n.rule is not None]
+
+
+def clear_directory(path: Path) -> None:
+    """Remove everything inside ``path`` (``--force``), keeping the directory itself."""
+    for entry in path.iterdir():
+        try:
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+        except OSError as exc:
+            raise UserError(f"--force: cannot remove {entry} ({exc.strerror})") from None
 
 
 def default_out_dir(scene_name: str) -> Path:
@@ -302,6 +315,7 @@ class Mission:
         self.out_dir: Path | None = None
         self.report: MissionReport | None = None
         self._preempt_reason = ""
+        self._ticking = False              # inside executive.run(): a second Ctrl-C may interrupt it
 
     # -- small helpers --------------------------------------------------------------------------
     def sim_time(self) -> float:
@@ -352,6 +366,13 @@ class Mission:
     def _prepare_output(self, scene: Scene) -> None:
         c = self.config
         self.out_dir = Path(c.out_dir) if c.out_dir is not None else default_out_dir(scene.name)
+        if self.out_dir.exists() and not self.out_dir.is_dir():
+            raise UserError(f"--out {self.out_dir}: exists and is not a directory")
+        if self.out_dir.is_dir() and any(self.out_dir.iterdir()):
+            if not c.force:
+                raise UserError(f"--out {self.out_dir}: the directory is not empty (an earlier run?); "
+                                f"give another directory, or --force to clear it")
+            clear_directory(self.out_dir)
         try:
             self.out_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -371,7 +392,7 @@ class Mission:
             options = BackendOptions(c.connect, c.realtime, c.physics, c.seed, c.robot, c.connect_timeout_s,
                                      c.backend_grace_s)
             self.session = BackendSession(options, self.preempt, self._say)
-        self.session.start(scene)
+        self.session.start(scene, self.out_dir)
         self.link = self.session.link
 
     # -- tree --------------------------------------------------------------------------------------
@@ -462,7 +483,12 @@ class Mission:
         def on_signal(signum: int, frame: Any) -> None:
             name = signal.Signals(signum).name
             if self._preempt_reason and signum == signal.SIGINT:
-                raise KeyboardInterrupt            # second Ctrl-C: leave now (cleanup still runs)
+                # second Ctrl-C: leave the tree now; once out of it, further ones only wait for the report
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+                if self._ticking:
+                    self._ticking = False
+                    raise KeyboardInterrupt
+                return
             self.preempt(f"{name} received: stopping")
 
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -494,11 +520,16 @@ class Mission:
             self._start_backend(scene)
             self.sim_start = self.sim_time()
             self.executive = self._build_executive(scene)
+            self._write_early_report()
             if self._preempt_reason:                       # a signal arrived during start-up
                 self.executive.preempt(self._preempt_reason)
             self._say(f"executing {scene.name} (controller {c.controller}, perception {c.perception}, "
                       f"output {self.out_dir})")
-            outcome = self.executive.run()
+            self._ticking = True
+            try:
+                outcome = self.executive.run()
+            finally:
+                self._ticking = False
         except UserError:
             if self.executive is None:
                 self._cleanup(previous)
@@ -522,12 +553,30 @@ class Mission:
             if self.progress_line() is not None:
                 self.progress_line().finish()
         try:
-            self._final_observation()
-            self.report = self._make_report(outcome, error, time.monotonic() - wall0)
+            try:
+                self._final_observation()
+                self.report = self._make_report(outcome, error, time.monotonic() - wall0)
+            finally:
+                self._cleanup({})
+            self._write_outputs(self.report)
         finally:
-            self._cleanup(previous)
-        self._write_outputs(self.report)
+            self._restore_signals(previous)      # only now: a late Ctrl-C cannot cut the report short
         return self.report
+
+    def _write_early_report(self) -> None:
+        """A report as soon as the tree exists (status RUNNING), so that no ending leaves none."""
+        try:
+            early = self._make_report(None, "the mission is still running (or its process was killed)", 0.0)
+            early.status = "RUNNING"
+            assert self.out_dir is not None
+            early.write(self.out_dir / "report.json")
+        except Exception as exc:  # noqa: BLE001 - the early report is a safety net, never a failure
+            log.warning("early report: %s", exc)
+
+    @staticmethod
+    def _restore_signals(previous: dict[int, Any]) -> None:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
     def progress_line(self) -> ProgressLine | None:
         return getattr(self, "progress", None)

@@ -34,7 +34,7 @@ def test_tiny_mission_pushes_the_box_and_reaches_the_goal(tiny_run):
     assert report.sim_time_s > 5.0 and report.wall_time_s > 0
     assert report.collisions_with_fixed == 0
     assert report.robot_stopped is True
-    assert not mission.backend.running()                             # backend child shut down
+    assert not mission.session.backend.running()                     # backend child shut down
     assert report.settings["physics"] == "default"                   # as the backend reported it
 
 

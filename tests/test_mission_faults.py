@@ -18,9 +18,9 @@ def test_backend_killed_mid_mission_stops_and_reports(tmp_path):
 
     def kill_when_moving(executive):
         mission = holder["mission"]
-        if mission.sim_time() > 2.0 and mission.backend.running():
+        if mission.sim_time() > 2.0 and mission.session.backend.running():
             holder["killed_at"] = time.monotonic()
-            mission.backend.kill()
+            mission.session.backend.kill()
 
     mission = Mission(MissionConfig(scene=TINY, out_dir=tmp_path, quiet=True, animation=False,
                                     timeout_s=120, hooks=[kill_when_moving]))

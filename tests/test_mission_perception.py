@@ -24,7 +24,7 @@ def test_apriltag_world_model_and_replan_when_box_moved(tmp_path):
         if "moved" not in holder and mission.sim_time() > 1.0:
             robot = mission.link.last.base
             moved = load_scene(TAGS).with_movable_pose("door", MOVED).with_robot(start=robot)
-            mission.client.load_scene(moved)          # someone moved the box (and nobody told the robot)
+            mission.session.client.load_scene(moved)  # someone moved the box (and nobody told the robot)
             holder["moved"] = robot
 
     with spawn_backend("l-corridor-door-open") as backend:          # some other scene is loaded there

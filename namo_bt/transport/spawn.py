@@ -35,12 +35,13 @@ class BackendProcess:
     """A running backend child process; use as a context manager or call :meth:`stop`."""
 
     def __init__(self, proc: subprocess.Popen, endpoint: str, robot: str, log_path: Path,
-                 scene_file: Path | None):
+                 scene_file: Path | None, keep_files: bool = False):
         self.proc = proc
         self.endpoint = endpoint
         self.robot = robot
         self.log_path = log_path
         self._scene_file = scene_file
+        self.keep_files = keep_files          # files in the caller's work directory stay after stop()
 
     @property
     def pid(self) -> int:
@@ -75,7 +76,7 @@ class BackendProcess:
                 self.proc.kill()
                 self.proc.wait(5)
         for path in (self._scene_file, self.log_path):
-            if path is not None:
+            if path is not None and not self.keep_files:
                 try:
                     path.unlink()
                 except OSError:
@@ -91,8 +92,11 @@ class BackendProcess:
 
 def spawn_backend(scene: Any, *, realtime: bool = False, seed: int = 0, robot: str = "namo",
                   port: int | None = None, timeout: float = 30.0, extra_args: tuple[str, ...] = (),
-                  wait: bool = True) -> BackendProcess:
+                  wait: bool = True, workdir: Path | None = None) -> BackendProcess:
     """Start `namo-bt sim` for ``scene`` (name, path, ``Scene`` or scene dict) and wait for its liveliness.
+
+    The scene file it is given and its log go to ``workdir`` (``backend_scene.yaml``, ``backend.log``,
+    kept there, so even a killed run leaves nothing elsewhere), or to temporary files removed on stop.
 
     Raises :class:`BackendError` (with the tail of the backend's log) if it exits or does not come up
     within ``timeout`` seconds.
@@ -102,7 +106,11 @@ def spawn_backend(scene: Any, *, realtime: bool = False, seed: int = 0, robot: s
     scene_file: Path | None = None
     if isinstance(scene, (Scene, dict)):
         data = scene.to_dict() if isinstance(scene, Scene) else scene
-        fd, name = tempfile.mkstemp(prefix="namo_scene_", suffix=".yaml")
+        if workdir is not None:
+            name = str(Path(workdir) / "backend_scene.yaml")
+            fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        else:
+            fd, name = tempfile.mkstemp(prefix="namo_scene_", suffix=".yaml")
         with os.fdopen(fd, "w") as fh:
             yaml.safe_dump(data, fh, sort_keys=False)
         scene_file = Path(name)
@@ -110,13 +118,17 @@ def spawn_backend(scene: Any, *, realtime: bool = False, seed: int = 0, robot: s
     else:
         scene_arg = str(scene)
     endpoint = f"tcp/127.0.0.1:{port or free_port()}"
-    fd, log_name = tempfile.mkstemp(prefix="namo_backend_", suffix=".log")
+    if workdir is not None:
+        log_name = str(Path(workdir) / "backend.log")
+        fd = os.open(log_name, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    else:
+        fd, log_name = tempfile.mkstemp(prefix="namo_backend_", suffix=".log")
     cmd = [sys.executable, "-m", "namo_bt.cli.main", "sim", scene_arg, "--listen", endpoint, "--robot", robot,
            "--seed", str(seed), *(["--realtime"] if realtime else []), *extra_args]
     with os.fdopen(fd, "w") as log_fh:
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log_fh, stderr=subprocess.STDOUT,
                                 env={**os.environ, PARENT_PID_ENV: str(os.getpid())})
-    backend = BackendProcess(proc, endpoint, robot, Path(log_name), scene_file)
+    backend = BackendProcess(proc, endpoint, robot, Path(log_name), scene_file, keep_files=workdir is not None)
     if not wait:
         return backend
     try:
