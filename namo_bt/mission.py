@@ -66,6 +66,7 @@ class MissionConfig:
     substitution: Substitution | None = None
     dependency_expansion: bool = True
     timeout_s: float | None = None            # wall-clock limit of the execution
+    sim_timeout_s: float | None = None        # backend (simulated) time limit of the execution
     connect_timeout_s: float = 5.0
     backend_grace_s: float = 5.0              # how long a backend may miss its liveliness before the mission stops
     robot: str = "namo"
@@ -316,6 +317,7 @@ class Mission:
         self.report: MissionReport | None = None
         self._preempt_reason = ""
         self._ticking = False              # inside executive.run(): a second Ctrl-C may interrupt it
+        self.sim_start = 0.0
 
     # -- small helpers --------------------------------------------------------------------------
     def sim_time(self) -> float:
@@ -348,6 +350,8 @@ class Mission:
                             f"runs its own settings (start it with `namo-bt sim SCENE --physics {c.physics}`)")
         if c.timeout_s is not None and c.timeout_s <= 0:
             raise UserError(f"--timeout {c.timeout_s:g}: must be positive")
+        if c.sim_timeout_s is not None and c.sim_timeout_s <= 0:
+            raise UserError(f"--sim-timeout {c.sim_timeout_s:g}: must be positive")
         if c.controller == "learned":
             try:
                 from namo_bt.control.factory import make_controller
@@ -436,6 +440,8 @@ class Mission:
             hooks.append(LiveView(every=10))
         if c.timeout_s is not None:
             hooks.append(self._timeout_hook(c.timeout_s))
+        if c.sim_timeout_s is not None:
+            hooks.append(self._sim_timeout_hook(c.sim_timeout_s))
         hooks += list(c.hooks)
         self.clock = MissionClock(lambda: self.link.last.time if self.link.last is not None else None)
         lockstep = self.link.lockstep
@@ -458,6 +464,12 @@ class Mission:
         def check(executive: Any) -> None:
             if time.monotonic() - start >= limit:
                 self.preempt(f"time limit {limit:g} s reached")
+        return check
+
+    def _sim_timeout_hook(self, limit: float) -> Callable[[Any], None]:
+        def check(executive: Any) -> None:
+            if self.sim_time() - self.sim_start >= limit:
+                self.preempt(f"time limit {limit:g} s of simulated time reached")
         return check
 
     def _lockstep_sleep(self, _dt: float) -> None:
@@ -677,11 +689,10 @@ class Mission:
             log.warning("trajectory.json: %s", exc)
         plans = list(getattr(self.planning, "plans", []) or [])
         if self.config.pictures:
-            from namo_bt.run_pictures import draw_run, plot_first_plan
+            from namo_bt.run_pictures import draw_run, plot_plans
 
             try:
-                if plans and plot_first_plan(plans[0], out / "plan.png"):
-                    files["plan_png"] = str(out / "plan.png")
+                files.update(plot_plans(plans, out))
                 draw_run(self.scene, traj, report, plans, out / "run.png")
                 files["run_png"] = str(out / "run.png")
                 if self.config.animation and len(traj) > 1:

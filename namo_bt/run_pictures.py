@@ -1,9 +1,9 @@
-"""Pictures of a mission run: the plan (``plan.png``), the executed trajectories (``run.png``), and an
-animation (``run.gif``).
+"""Pictures of a mission run: every plan (``plan-1.png``, ``plan-2.png``, ... and ``plan.png`` for the
+executed one), the executed trajectories (``run.png``), and an animation (``run.gif``, 800 px wide).
 
 ``run.png`` is a top-down view: fixed obstacles grey; each box at its initial pose (light, dotted), its
 planned target (dashed red) and its final pose (solid orange), with the path its centre took; the
-planned robot route thin blue, the executed robot path solid blue with a footprint every metre; start
+route of each executed plan thin and dashed from where that plan started, the executed robot path solid blue with a footprint every metre; start
 (green) and goal (red) footprints. ``run.gif`` replays the run: robot footprint and boxes moving, trails
 behind them, backend time in the title.
 """
@@ -11,6 +11,8 @@ behind them, backend time in the title.
 from __future__ import annotations
 
 import math
+import shutil
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -27,14 +29,33 @@ from namo_bt.world_source import Trajectory  # noqa: E402
 ROBOT_COLOR = "#1d4ed8"
 BOX_COLOR = "#f4a261"
 TARGET_COLOR = "#e76f51"
+GIF_WIDTH_IN, GIF_DPI = 8.0, 100
 
 
-def plot_first_plan(plan: Any, path: str | Path) -> bool:
-    """``plan.png``: the planner's own figure (one panel per hypothesis)."""
+def executed_plan_index(plans: list[Any]) -> int | None:
+    """Index of the plan whose selection was executed last (a later plan without one was not executed)."""
+    chosen = [i for i, p in enumerate(plans) if p.selected_hypothesis is not None]
+    return chosen[-1] if chosen else None
+
+
+def plot_plans(plans: list[Any], out_dir: Path) -> dict[str, str]:
+    """``plan-1.png``, ``plan-2.png``, ... (one per plan of the run) and ``plan.png`` (the executed one, or
+    the last one when none was executable); returns the files written by name."""
     from namo_bt.planning.plot import plot_plan
 
-    plot_plan(plan, path)
-    return True
+    files: dict[str, str] = {}
+    executed = executed_plan_index(plans)
+    for i, plan in enumerate(plans):
+        sel = plan.selected_hypothesis
+        note = "executed" if i == executed else ("not executed" if sel is not None else "nothing feasible")
+        title = f"{plan.scene.name} — plan {i + 1} of {len(plans)}: selected {sel.label if sel else 'none'} ({note})"
+        plot_plan(plan, out_dir / f"plan-{i + 1}.png", title=title)
+        files[f"plan_{i + 1}_png"] = str(out_dir / f"plan-{i + 1}.png")
+    if plans:
+        main = executed if executed is not None else len(plans) - 1
+        shutil.copyfile(out_dir / f"plan-{main + 1}.png", out_dir / "plan.png")
+        files["plan_png"] = str(out_dir / "plan.png")
+    return files
 
 
 def _frame_axes(ax: Any, scene: Scene) -> None:
@@ -51,12 +72,14 @@ def _targets(plans: list[Any]) -> dict[str, Pose2]:
     return out
 
 
-def _route(plans: list[Any]) -> list[Pose2]:
-    for plan in reversed(plans):
+def _executed_routes(plans: list[Any]) -> list[tuple[int, list[Pose2]]]:
+    """(plan number, route) of every plan that selected something, each from where that plan started."""
+    out = []
+    for i, plan in enumerate(plans):
         hyp = plan.selected_hypothesis
         if hyp is not None and hyp.route:
-            return list(hyp.route)
-    return []
+            out.append((i + 1, [plan.scene.robot.start] + list(hyp.route)))
+    return out
 
 
 def _pose_marker(ax: Any, scene: Scene, pose: Pose2, color: str, **kw: Any) -> None:
@@ -80,10 +103,13 @@ def draw_run(scene: Scene, traj: Trajectory, report: Any, plans: list[Any], path
             ax.plot([p.x for p in track], [p.y for p in track], color="#9c4a1a", lw=1.0, zorder=5)
             add_polygon(ax, box.polygon_at(track[-1]), fc=BOX_COLOR, ec="#9c4a1a", lw=1.0, zorder=6)
             ax.text(track[-1].x, track[-1].y, box.id, ha="center", va="center", fontsize=7, zorder=7)
-    route = _route(plans)
-    if route:
-        ax.plot([p.x for p in route], [p.y for p in route], color=ROBOT_COLOR, lw=0.8, ls="--", alpha=0.6,
-                label="planned route")
+    routes = _executed_routes(plans)
+    for k, (number, route) in enumerate(routes):
+        last = k == len(routes) - 1
+        ax.plot([p.x for p in route], [p.y for p in route], color=ROBOT_COLOR if last else "#7c3aed", lw=0.8,
+                ls="--", alpha=0.7 if last else 0.45, label=f"plan {number} route" if len(routes) > 1 else
+                "planned route")
+        ax.plot([route[0].x], [route[0].y], marker="o", ms=3, color=ROBOT_COLOR if last else "#7c3aed")
     if traj.robot:
         ax.plot([p.x for p in traj.robot], [p.y for p in traj.robot], color=ROBOT_COLOR, lw=1.6,
                 label="robot (executed)")
@@ -104,7 +130,9 @@ def draw_run(scene: Scene, traj: Trajectory, report: Any, plans: list[Any], path
     ax.set_title(f"{scene.name}: {verdict}{err}, sim {report.sim_time_s:.1f} s, "
                  f"replans {report.replans}, switches {report.contact_switches}", fontsize=9)
     if not report.success and report.reason:
-        ax.text(0.5, 0.01, report.reason[:110], transform=ax.transAxes, ha="center", fontsize=6, color="#b91c1c")
+        note = textwrap.fill(report.reason, width=100, max_lines=6, placeholder=" …")
+        ax.text(0.5, 0.01, note, transform=ax.transAxes, ha="center", va="bottom", fontsize=6, color="#b91c1c",
+                bbox={"fc": "white", "ec": "none", "alpha": 0.8})
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
     out = Path(path)
@@ -123,7 +151,7 @@ def animate_run(scene: Scene, traj: Trajectory, plans: list[Any], path: str | Pa
     idx = sorted({round(i * (n - 1) / max(1, frames - 1)) for i in range(frames)}) if n > 1 else [0]
     xmin, ymin, xmax, ymax = scene.bounds
     aspect = (ymax - ymin) / max(xmax - xmin, 1e-6)
-    fig, ax = plt.subplots(figsize=(6.0, 6.0 * aspect + 0.6), dpi=70)
+    fig, ax = plt.subplots(figsize=(GIF_WIDTH_IN, GIF_WIDTH_IN * aspect + 0.6), dpi=GIF_DPI)   # >= 800 px wide
     _frame_axes(ax, scene)
     targets = _targets(plans)
     for box in scene.movable:

@@ -93,3 +93,18 @@ def test_swap_takes_a_category():
     assert rule.category == "skill" and rule.match is None
     with pytest.raises(UserError, match="unknown category 'skills'"):
         from_swaps(["category:skills=scripted"])
+
+
+def test_pictures_show_every_plan_and_a_wide_animation(tmp_path: Path):
+    from PIL import Image
+
+    config = MissionConfig(scene=TINY, out_dir=tmp_path, dry_run=True, quiet=True, handle_signals=False,
+                           substitution=from_swaps(["WorldConsistent=failure"]))
+    report = run_mission(config)
+    assert report.plans == 4 and not report.success
+    names = sorted(p.name for p in tmp_path.glob("plan*.png"))
+    assert names == ["plan-1.png", "plan-2.png", "plan-3.png", "plan-4.png", "plan.png"]
+    assert (tmp_path / "plan.png").read_bytes() == (tmp_path / "plan-4.png").read_bytes()   # the last executed
+    assert all(report.files[f"plan_{k}_png"] for k in range(1, 5))
+    with Image.open(tmp_path / "run.gif") as gif:
+        assert gif.size[0] >= 800

@@ -1,4 +1,4 @@
-"""`namo-bt` command-line entry point: a thin dispatcher over one module per subcommand.
+"""`namo-bt`: the command line of the NAMO behaviour-tree executive (one module per subcommand).
 
 Each subcommand lives in ``namo_bt/cli/<name>.py`` and exposes ``add_arguments(parser)`` and
 ``run(args) -> int``. Modules are imported only when their subcommand runs, so a slow import (pybullet,
@@ -28,7 +28,11 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="namo-bt", description=__doc__.splitlines()[0])
+    from namo_bt import __version__
+
+    parser = argparse.ArgumentParser(prog="namo-bt", description="Navigation among movable obstacles: plan, "
+                                     "run and inspect behaviour-tree missions that push boxes out of the way.")
+    parser.add_argument("--version", action="version", version=f"namo-bt {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)

@@ -3,8 +3,9 @@
 Starts the embedded PyBullet backend as a child process on loopback Zenoh (lock-step unless
 ``--realtime``) or uses ``--connect ENDPOINT``; writes ``report.json``, ``plan.png``, ``run.png``,
 ``run.gif``, ``tree.jsonl`` (replay with `namo-bt replay`) and ``trajectory.json`` into ``--out``.
-Exit codes: 0 mission succeeded, 1 mission failed (reason printed and in the report), 2 bad input or
-backend unreachable, 130 / 143 stopped by Ctrl-C / SIGTERM (partial report written).
+Exit codes: 0 mission succeeded, 1 mission failed or stopped by --timeout / --sim-timeout (status LIMIT;
+reason printed and in the report), 2 bad input or backend unreachable, 130 / 143 stopped by Ctrl-C /
+SIGTERM (partial report written).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import threading
 from pathlib import Path
 
 from namo_bt.cli.tree import add_substitution_arguments, substitution_from_args
-from namo_bt.mission import CONTROLLERS, PLANNERS, PUSHERS, MissionConfig, run_mission
+from namo_bt.mission import CONTROLLERS, PLANNERS, PUSHERS, Mission, MissionConfig
+from namo_bt.run_pictures import executed_plan_index
 from namo_bt.sim.physics import PHYSICS_PRESETS
 from namo_bt.world_source import PERCEPTION_MODES
 
@@ -47,21 +49,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="plan the relocations for this pusher instead of --pusher (e.g. execute an L/C/R "
                              "plan with body pushing, as in the paper's Fig. 8)")
     parser.add_argument("--hypothesis", metavar="LABEL",
-                        help="execute this hypothesis (e.g. NAMO-B) when it is feasible instead of the cheapest")
+                        help="execute this hypothesis of the plan table (e.g. NAMO-B, as `namo-bt plan SCENE` "
+                             "lists them) instead of the cheapest; a label the scene's plan lacks is an error")
     parser.add_argument("--perception", choices=PERCEPTION_MODES, default="ground-truth",
                         help="box poses from the backend (ground-truth) or from AprilTags in camera images")
     parser.add_argument("--planner", choices=PLANNERS, default="hybrid-astar", help="navigation planner (default hybrid-astar)")
     parser.add_argument("--seed", type=int, default=0, help="planner and simulator seed (default 0)")
     parser.add_argument("--physics", choices=tuple(PHYSICS_PRESETS), default="default",
-                        help="physics preset of the started simulator (see `namo-bt sim --help`; default default)")
+                        help="physics preset of the started simulator (see `namo-bt sim --help`; "
+                             "default: the preset named default)")
     parser.add_argument("--no-dependency-expansion", action="store_true",
                         help="never try auxiliary relocations (the LLM fallback branch fails at once)")
-    parser.add_argument("--timeout", type=float, metavar="S", help="stop the mission after S wall-clock seconds")
+    parser.add_argument("--timeout", type=float, metavar="S",
+                        help="stop the mission after S seconds of wall-clock time (status LIMIT, exit 1)")
+    parser.add_argument("--sim-timeout", type=float, metavar="S",
+                        help="stop the mission after S seconds of backend (simulated) time (status LIMIT, exit 1)")
     parser.add_argument("--robot", default="namo", help="robot name in the key space namo/<robot>/... (default namo)")
     parser.add_argument("--no-pictures", action="store_true", help="skip plan.png, run.png and run.gif")
     parser.add_argument("--no-gif", action="store_true", help="skip the run.gif animation")
-    parser.add_argument("--verbose", "-v", action="store_true", help="show the live tree view instead of the status line")
-    parser.add_argument("--quiet", "-q", action="store_true", help="no progress output, only the summary")
+    talk = parser.add_mutually_exclusive_group()
+    talk.add_argument("--verbose", "-v", action="store_true", help="show the live tree view instead of the status line")
+    talk.add_argument("--quiet", "-q", action="store_true", help="no progress output, only the summary")
     add_substitution_arguments(parser)
 
 
@@ -71,11 +79,17 @@ def run(args: argparse.Namespace) -> int:
         report_path=Path(args.report) if args.report else None, connect=args.connect, realtime=args.realtime, physics=args.physics,
         controller=args.controller, pusher=args.pusher, plan_pusher=args.plan_pusher, hypothesis=args.hypothesis, perception=args.perception, planner=args.planner, seed=args.seed,
         substitution=substitution_from_args(args), dependency_expansion=not args.no_dependency_expansion,
-        timeout_s=args.timeout, robot=args.robot, quiet=args.quiet, verbose=args.verbose,
+        timeout_s=args.timeout, sim_timeout_s=args.sim_timeout, robot=args.robot, quiet=args.quiet, verbose=args.verbose,
         pictures=not args.no_pictures, animation=not (args.no_pictures or args.no_gif),
         tree=args.tree, main_tree=args.main_tree, dry_run=args.dry_run, force=args.force,
     )
-    report = run_mission(config)
+    mission = Mission(config)
+    report = mission.run()
+    plans = list(getattr(mission.planning, "plans", []) or [])
+    executed = executed_plan_index(plans)
+    if executed is not None:       # the same table `namo-bt plan SCENE` prints, for the plan that was executed
+        note = f" (plan {executed + 1} of {len(plans)})" if len(plans) > 1 else ""
+        print(f"executed plan{note}:\n{plans[executed].table()}")
     print(report.summary())
     print(f"report: {report.files.get('report')}")
     if not report.success:

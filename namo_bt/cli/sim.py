@@ -69,7 +69,10 @@ def run(args: argparse.Namespace) -> int:
         server.close()
         raise UserError(f"cannot listen on {args.listen}: {exc}") from None
 
+    stopped_by: list[int] = []
+
     def on_signal(signum, _frame):
+        stopped_by.append(signum)
         server.stop()
 
     signal.signal(signal.SIGINT, on_signal)
@@ -81,6 +84,10 @@ def run(args: argparse.Namespace) -> int:
         server.serve()
     finally:
         server.close()
+    if stopped_by:
+        name = signal.Signals(stopped_by[0]).name
+        print(f"namo-bt sim: stopped ({name})", file=sys.stderr)
+        return 128 + stopped_by[0]          # 130 Ctrl-C, 143 SIGTERM, as shells report a signal
     print("namo-bt sim: stopped", file=sys.stderr)
     return 0
 

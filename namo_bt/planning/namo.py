@@ -125,8 +125,8 @@ class NamoPlan:
 
     def table(self) -> str:
         """A Table-I-like summary: one row per hypothesis, the selected one marked with '*'."""
-        def num(v: float | None) -> str:
-            return "-" if v is None else f"{v:.2f}"
+        def num(v: float | None, feasible: bool = True) -> str:
+            return "-" if v is None or not feasible else f"{v:.2f}"
         rows = [f"scene: {self.scene.name}{self._pusher_note()}",
                 f"  {'':1} {'#':>2}  {'Strategy':<16} {'Feasible':<8} {'J_nav':>8} {'J_man':>8} {'J_total':>8}  "
                 f"{'Blockers':<12} Note"]
@@ -136,8 +136,9 @@ class NamoPlan:
             note = h.reason if not h.feasible else (
                 f"{len(h.relocations)} relocation(s), {sum(r.switches for r in h.relocations)} switch(es)"
                 if h.relocations else "")
-            rows.append(f"  {mark} {i:>2}  {h.label:<16} {'yes' if h.feasible else 'no':<8} {num(h.J_nav):>8} "
-                        f"{num(h.J_man):>8} {num(h.J_total):>8}  {blockers:<12} {note}")
+            ok = h.feasible
+            rows.append(f"  {mark} {i:>2}  {h.label:<16} {'yes' if ok else 'no':<8} {num(h.J_nav, ok):>8} "
+                        f"{num(h.J_man, ok):>8} {num(h.J_total, ok):>8}  {blockers:<12} {note}")
         sel = self.selected_hypothesis
         if sel is None:
             reasons = "; ".join(f"{h.label}: {h.reason}" for h in self.hypotheses)

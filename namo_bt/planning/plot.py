@@ -8,6 +8,7 @@ start and goal; the selected hypothesis' title is bold.
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -62,30 +63,53 @@ def _draw_hypothesis(ax, plan: NamoPlan, hyp: Hypothesis, selected: bool) -> Non
     for pose, col in ((scene.robot.start, "#16a34a"), (scene.robot.goal, "#dc2626")):
         add_polygon(ax, footprint_polygon(pose, fp, margin), fill=False, ec=col, lw=1.2)
         ax.arrow(pose.x, pose.y, 0.4 * math.cos(pose.yaw), 0.4 * math.sin(pose.yaw), head_width=0.12, color=col)
-    cost = "infeasible" if not hyp.feasible else (
+    cost = "infeasible (J –)" if not hyp.feasible else (
         f"J_nav {hyp.J_nav:.2f}  J_man {hyp.J_man:.2f}  J_total {hyp.J_total:.2f}")
-    ax.set_title(f"{hyp.label}: {cost}", fontsize=9, fontweight="bold" if selected else "normal")
+    ax.set_title(f"{'* ' if selected else ''}{hyp.label}: {cost}", fontsize=9,
+                 fontweight="bold" if selected else "normal")
     if not hyp.feasible and hyp.reason:
-        ax.text(0.5, 0.02, hyp.reason[:90], transform=ax.transAxes, ha="center", fontsize=6, color="#b91c1c")
+        note = textwrap.fill(hyp.reason, width=70, max_lines=8, placeholder=" …")
+        ax.text(0.5, 0.02, note, transform=ax.transAxes, ha="center", va="bottom", fontsize=6, color="#b91c1c",
+                bbox={"fc": "white", "ec": "none", "alpha": 0.8})
     ax.tick_params(labelsize=7)
 
 
-def plot_plan(plan: NamoPlan, path: str | Path) -> Path:
-    """Write a PNG with one panel per hypothesis; returns the path."""
+def _legend_handles() -> list:
+    """One legend for every panel: what each colour and line style means."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    return [
+        Patch(fc="0.35", ec="0.2", label="fixed obstacle"),
+        Patch(fc="#f4a261", ec="#9c4a1a", label="movable box"),
+        Line2D([], [], ls=":", color="0.5", label="reference path"),
+        Line2D([], [], color="#1d4ed8", lw=1.8, label="route"),
+        Line2D([], [], color="#e76f51", lw=1.5, label="push path"),
+        Patch(fill=False, ec="#e76f51", ls="--", label="box target (id')"),
+        Line2D([], [], color="#2a9d8f", ls="--", lw=0.8, label="approach"),
+        Patch(fill=False, ec="#16a34a", label="start"),
+        Patch(fill=False, ec="#dc2626", label="goal"),
+    ]
+
+
+def plot_plan(plan: NamoPlan, path: str | Path, title: str | None = None) -> Path:
+    """Write a PNG with one panel per hypothesis (the selected one starred) and a legend."""
     n = max(1, len(plan.hypotheses))
     cols = min(n, 3)
     rows = int(math.ceil(n / cols))
     xmin, ymin, xmax, ymax = plan.scene.bounds
     aspect = (ymax - ymin) / max(xmax - xmin, 1e-6)
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 5.2 * aspect * rows + 0.8), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 5.2 * aspect * rows + 1.3), squeeze=False)
     for k, ax in enumerate(axes.ravel()):
         if k < len(plan.hypotheses):
             _draw_hypothesis(ax, plan, plan.hypotheses[k], k == plan.selected)
         else:
             ax.axis("off")
     sel = plan.selected_hypothesis
-    fig.suptitle(f"{plan.scene.name} — selected: {sel.label if sel else 'none'}", fontsize=11)
-    fig.tight_layout()
+    title = title or f"{plan.scene.name} — selected: {sel.label if sel else 'none'}"
+    fig.suptitle(title, fontsize=11)
+    fig.legend(handles=_legend_handles(), loc="lower center", ncol=5, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     out = Path(path)
     fig.savefig(out, dpi=110)
     plt.close(fig)

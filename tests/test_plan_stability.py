@@ -1,0 +1,83 @@
+"""One plan for one scene: observations within sensor tolerance of the scene are reconciled with it, so `plan`
+and `run` (spawned or connected backend, whose poses come back a fraction of a millimetre off) plan on the
+same world; and planning that world again gives the same plan (deterministic tie-breaking)."""
+
+from __future__ import annotations
+
+import math
+import random
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+
+import gen_scenes as gs  # noqa: E402
+from mission_helpers import TINY  # noqa: E402
+
+from namo_bt.bt.service import scene_with_world  # noqa: E402
+from namo_bt.geometry import Pose2  # noqa: E402
+from namo_bt.planning.namo import plan_namo  # noqa: E402
+from namo_bt.scene import builtin_scene_names, load_scene, scene_from_dict  # noqa: E402
+from namo_bt.world_source import RECONCILE_XY_M, reconcile_with_scene  # noqa: E402
+
+SEEDS = range(20)
+GENERATED = [("doorway_tight", 1), ("wide_gap", 2), ("rotated", 3), ("sequence", 4), ("clutter", 5)]
+
+
+def jitter(pose: Pose2, rng: random.Random, xy: float = 0.0005, yaw_deg: float = 0.05) -> Pose2:
+    """``pose`` moved by up to ``xy`` m per axis and ``yaw_deg`` degrees (what a simulator reports back)."""
+    return Pose2(pose.x + rng.uniform(-xy, xy), pose.y + rng.uniform(-xy, xy),
+                 pose.yaw + math.radians(rng.uniform(-yaw_deg, yaw_deg)))
+
+
+def observed(scene, seed: int) -> dict:
+    rng = random.Random(seed)
+    return {"robot": jitter(scene.robot.start, rng), "objects": {m.id: jitter(m.pose, rng) for m in scene.movable}}
+
+
+def scenes():
+    for name in builtin_scene_names():
+        yield load_scene(name)
+    for family, seed in GENERATED:
+        yield scene_from_dict(gs.generate(family, seed))
+
+
+@pytest.mark.parametrize("scene", list(scenes()), ids=lambda s: s.name)
+def test_perturbed_observations_reconcile_to_the_scene(scene):
+    for seed in SEEDS:
+        world = observed(scene, seed)
+        fixed = reconcile_with_scene(scene, world["robot"], world["objects"])
+        assert fixed["robot"] == scene.robot.start
+        assert fixed["objects"] == {m.id: m.pose for m in scene.movable}
+        # the planner then sees exactly the scene
+        assert scene_with_world(scene, fixed) == scene
+
+
+def test_poses_beyond_the_sensor_tolerance_are_kept():
+    scene = load_scene(TINY)
+    door = scene.movable_by_id("door").pose
+    moved = Pose2(door.x + 2 * RECONCILE_XY_M, door.y, door.yaw)
+    fixed = reconcile_with_scene(scene, scene.robot.start, {"door": moved})
+    assert fixed["objects"]["door"] == moved
+
+
+def signature(plan) -> tuple:
+    """What `plan` and `run` must agree on: the selected hypothesis, its relocations and targets."""
+    hyp = plan.selected_hypothesis
+    if hyp is None:
+        return (None,)
+    return (hyp.label, hyp.strategy, tuple(hyp.blockers),
+            tuple((r.obstacle, r.target, tuple(r.modes)) for r in hyp.relocations), round(hyp.J_total, 9))
+
+
+@pytest.mark.parametrize("source", ["tiny", "doorway_tight"])
+def test_replanning_a_reconciled_world_gives_the_same_plan(source):
+    scene = load_scene(TINY) if source == "tiny" else scene_from_dict(gs.generate(source, 1))
+    reference = signature(plan_namo(scene))
+    assert reference != (None,)
+    for seed in (0, 1):
+        world = observed(scene, seed)
+        fixed = reconcile_with_scene(scene, world["robot"], world["objects"])
+        assert signature(plan_namo(scene_with_world(scene, fixed))) == reference
