@@ -159,6 +159,12 @@ class MissionReport:
         return "\n".join(lines)
 
 
+def executed_plan_index(plans: list[Any]) -> int | None:
+    """Index of the plan whose selection was executed last (a later plan without one was not executed)."""
+    chosen = [i for i, p in enumerate(plans) if p.selected_hypothesis is not None]
+    return chosen[-1] if chosen else None
+
+
 def write_json_atomically(path: str | Path, data: Any, what: str) -> Path:
     """``data`` as JSON in ``path``, through a temporary file in the same directory and a rename."""
     path = Path(path)

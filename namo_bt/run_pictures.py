@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from namo_bt.geometry import Pose2, footprint_polygon  # noqa: E402
 from namo_bt.planning.plot import add_polygon, draw_static_map  # noqa: E402
+from namo_bt.report import executed_plan_index  # noqa: E402
 from namo_bt.scene import Scene  # noqa: E402
 from namo_bt.world_source import Trajectory  # noqa: E402
 
@@ -30,12 +31,6 @@ ROBOT_COLOR = "#1d4ed8"
 BOX_COLOR = "#f4a261"
 TARGET_COLOR = "#e76f51"
 GIF_WIDTH_IN, GIF_DPI = 8.0, 100
-
-
-def executed_plan_index(plans: list[Any]) -> int | None:
-    """Index of the plan whose selection was executed last (a later plan without one was not executed)."""
-    chosen = [i for i, p in enumerate(plans) if p.selected_hypothesis is not None]
-    return chosen[-1] if chosen else None
 
 
 def plot_plans(plans: list[Any], out_dir: Path) -> dict[str, str]:

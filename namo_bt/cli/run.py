@@ -18,7 +18,7 @@ from pathlib import Path
 
 from namo_bt.cli.tree import add_substitution_arguments, substitution_from_args
 from namo_bt.mission import CONTROLLERS, PLANNERS, PUSHERS, Mission, MissionConfig
-from namo_bt.run_pictures import executed_plan_index
+from namo_bt.report import executed_plan_index
 from namo_bt.sim.physics import PHYSICS_PRESETS
 from namo_bt.world_source import PERCEPTION_MODES
 
