@@ -432,7 +432,7 @@ class Mission:
         self.recorder.attach(tree)
         self.recorder()
         self.progress = ProgressLine(self) if not c.quiet and not c.verbose else None
-        hooks: list[Any] = [self.recorder, SnapshotLogger(sinks),
+        hooks: list[Any] = [self.recorder, SnapshotLogger(sinks, sim_time=self.sim_time),
                             self.session.liveliness_hook(lambda: bool(self._preempt_reason))]
         if self.progress is not None:
             hooks.append(self.progress)

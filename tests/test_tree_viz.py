@@ -78,15 +78,39 @@ def test_replay_cli(logged_run, capsys, tmp_path):
     log, _ = logged_run
     assert main(["replay", str(log)]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("tick    1")
-    assert "Push=SUCCESS" in out
+    assert out.startswith("legend: tick = executive tick; t = backend (simulated) time")
+    lines = [line for line in out.splitlines() if line.startswith("tick ") and "root=" in line]
+    assert [line.split()[1] for line in lines] == ["1", "3"]        # tick 2 changed nothing: not shown
+    assert "Push=S" in lines[-1] and "(2 of 3 ticks changed something" in out
+    assert "+strategy" in lines[0] and "[plan]" not in lines[0]     # the scripted service writes no plan
+    assert main(["replay", str(log), "--all"]) == 0
+    assert [ln.split()[1] for ln in capsys.readouterr().out.splitlines() if ln.startswith("tick ")][:3] == \
+        ["1", "2", "3"]
     assert main(["replay", str(log), "--at", "2", "--svg", str(tmp_path / "t2.svg")]) == 0
     out = capsys.readouterr().out
-    assert "tick 2  root RUNNING" in out and "* Push <PushWithSwitching>" in out
+    assert "tick 2  t=" in out and "root RUNNING" in out and "* Push <PushWithSwitching>" in out
     assert 'stroke="#1565c0"' in (tmp_path / "t2.svg").read_text()  # the running push is drawn blue
-    assert main(["replay", str(log), "--step"]) == 0
-    assert capsys.readouterr().out.count("blackboard:") == 3
+    assert main(["replay", str(log), "--step"]) == 0                 # no terminal: every change, in order
+    assert capsys.readouterr().out.count("blackboard (* = written this tick):") == 2
     assert main(["replay", str(log), "--at", "99"]) == 2
+
+
+def test_replay_step_jumps_to_changes_and_events():
+    from namo_bt.bt.snapshot import ReplayState
+    from namo_bt.cli.replay import walk
+
+    def state(tick, changed=None, bb=None, before=None):
+        return ReplayState(tick, float(tick), "RUNNING", {}, {}, changed or {}, [], float(tick) / 10, bb or {},
+                           before or {})
+
+    states = [state(1, bb={"plan": {}}), state(2), state(3, changed={"a/Push": "RUNNING"}),
+              state(4, bb={"contact_mode": ["front", "C"]}, before={"contact_mode": None}),          # contact
+              state(5, changed={"a/IsStrategy": "FAILURE"}),                                         # a "no"
+              state(6, bb={"contact_mode": ["front", "L"]}, before={"contact_mode": ["front", "C"]}),  # a switch
+              state(7, changed={"a/Push": "FAILURE"})]
+    acting = frozenset({"a/Push"})
+    assert [s.tick for s in walk(states, iter(["", "", "", "", "", "", "q"]), acting)] == [1, 3, 4, 5, 6, 7]
+    assert [s.tick for s in walk(states, iter(["e", "e", "q"]), acting)] == [1, 6, 7]    # switch, then failure
 
 
 def test_live_view_draws_each_frame():

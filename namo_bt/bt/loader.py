@@ -112,6 +112,7 @@ class LoadedTree:
     guard: Guard
     keys: KeyTable = field(default_factory=KeyTable)
     files: list[str] = field(default_factory=list)     # the file and every file it includes
+    subtree_models: dict[str, list] = field(default_factory=dict)   # SubTree id -> its model's ports
 
     def by_path(self, path: str) -> NodeInfo:
         for info in self.nodes:
@@ -504,7 +505,8 @@ def load_tree_bytes(
     unused = substitution.unused()
     if unused:
         raise LoadError(file, 0, None, f"substitution rule matched no leaf: {unused[0].origin}")
-    return LoadedTree(file, main, root, ctx.nodes, ctx.guard, ctx.keys, ctx.files)
+    return LoadedTree(file, main, root, ctx.nodes, ctx.guard, ctx.keys, ctx.files,
+                      {k: list(v.values()) for k, v in ctx.subtree_models.items()})
 
 
 def load_tree(

@@ -145,8 +145,10 @@ def default_registry() -> Registry:
     return registry
 
 
-def tree_nodes_model_xml(registry: Registry, node_ids: list[str] | None = None, indent: str = "  ") -> str:
-    """The ``<TreeNodesModel>`` block Groot2 needs for the given (default: all non-builtin) node types."""
+def tree_nodes_model_xml(registry: Registry, node_ids: list[str] | None = None, indent: str = "  ",
+                         subtrees: dict[str, list[Any]] | None = None) -> str:
+    """The ``<TreeNodesModel>`` block Groot2 needs for the given (default: all non-builtin) node types, after
+    the tree's own SubTree models (``subtrees``: id -> ports with name, direction, type, default)."""
     from xml.sax.saxutils import quoteattr
 
     from namo_bt.bt.ports import IN, OUT
@@ -154,6 +156,13 @@ def tree_nodes_model_xml(registry: Registry, node_ids: list[str] | None = None, 
     ids = node_ids if node_ids is not None else [i for i, t in registry.types.items() if t.category != "builtin"]
     tags = {IN: "input_port", OUT: "output_port"}
     lines = [f"{indent}<TreeNodesModel>"]
+    for tree_id, ports in (subtrees or {}).items():
+        lines.append(f"{indent * 2}<SubTree ID={quoteattr(tree_id)}>")
+        for p in ports:
+            typed = f" type={quoteattr(p.type)}" if p.type else ""
+            default = f" default={quoteattr(p.default)}" if p.default is not None else ""
+            lines.append(f"{indent * 3}<{tags.get(p.direction, 'inout_port')} name={quoteattr(p.name)}{typed}{default}/>")
+        lines.append(f"{indent * 2}</SubTree>")
     for node_id in ids:
         t = registry.node_type(node_id)
         lines.append(f"{indent * 2}<{t.kind} ID={quoteattr(t.id)}>")

@@ -89,8 +89,9 @@ class JsonlSink:
 class SnapshotLogger:
     """Executive hook: diff statuses and blackboard after each tick and send a record to the sinks."""
 
-    def __init__(self, sinks: list[Sink]):
+    def __init__(self, sinks: list[Sink], sim_time: Callable[[], float | None] | None = None):
         self.sinks = sinks
+        self.sim_time = sim_time          # backend (simulated) time, recorded as "sim_t" when given
         self.prev_status: dict[str, str] = {}
         self.prev_bb: dict[str, Any] = {}
         self.faults_seen = 0
@@ -123,6 +124,9 @@ class SnapshotLogger:
             bb[key.lstrip("/")] = to_jsonable(value)
         record: dict[str, Any] = {"type": "tick", "tick": executive.ticks, "t": round(executive.clock(), 6),
                                   "root": tree.root.status.value, "status": status, "bb": bb}
+        sim_t = self.sim_time() if self.sim_time is not None else None
+        if sim_t is not None:
+            record["sim_t"] = round(float(sim_t), 6)
         faults = tree.guard.faults
         if len(faults) > self.faults_seen:
             record["faults"] = [str(f) for f in faults[self.faults_seen:]]
@@ -163,6 +167,9 @@ class ReplayState:
     blackboard: dict[str, Any]
     changed: dict[str, str]
     faults: list[str]
+    sim_t: float | None = None                          # backend time (logs written since it was recorded)
+    bb_changed: dict[str, Any] = dataclasses.field(default_factory=dict)
+    bb_before: dict[str, Any] = dataclasses.field(default_factory=dict)   # changed keys' previous values
 
 
 def replay_states(header: dict[str, Any], ticks: list[dict[str, Any]]) -> Iterator[ReplayState]:
@@ -171,6 +178,9 @@ def replay_states(header: dict[str, Any], ticks: list[dict[str, Any]]) -> Iterat
     bb: dict[str, Any] = {}
     for rec in ticks:
         status.update(rec.get("status", {}))
+        before = {k: bb.get(k) for k in rec.get("bb", {})}
         bb.update(rec.get("bb", {}))
+        sim_t = rec.get("sim_t")
         yield ReplayState(int(rec.get("tick", 0)), float(rec.get("t", 0.0)), str(rec.get("root", "")),
-                          dict(status), dict(bb), dict(rec.get("status", {})), list(rec.get("faults", [])))
+                          dict(status), dict(bb), dict(rec.get("status", {})), list(rec.get("faults", [])),
+                          float(sim_t) if sim_t is not None else None, dict(rec.get("bb", {})), before)

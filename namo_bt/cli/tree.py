@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     if args.model:
         used = list(dict.fromkeys(n.node_id for n in tree.nodes if n.category != "builtin"
                                   or n.node_id in ("RateLimitedReplan", "ForEachRelocation")))
-        print("\n" + tree_nodes_model_xml(default_registry(), used))
+        print("\n" + tree_nodes_model_xml(default_registry(), used, subtrees=tree.subtree_models))
     if args.keys:
         print("\nblackboard keys:\n" + describe_keys())
     return 0
