@@ -37,7 +37,6 @@ from namo_bt.errors import UserError
 from namo_bt.pushers import PUSHERS, scene_pusher
 from namo_bt.report import MissionReport, ObstacleReport, goal_reached, hypothesis_json, relocation_targets
 from namo_bt.scene import Scene, load_scene
-from namo_bt.sim.physics import PHYSICS_PRESETS
 from namo_bt.world_source import PERCEPTION_MODES, Trajectory, make_world_source
 
 log = logging.getLogger(__name__)
@@ -343,8 +342,6 @@ class Mission:
             raise UserError(f"--plan-pusher {c.plan_pusher!r}: expected one of {', '.join(PUSHERS)}")
         if c.planner not in PLANNERS:
             raise UserError(f"--planner {c.planner!r}: expected one of {', '.join(PLANNERS)}")
-        if c.physics not in PHYSICS_PRESETS:
-            raise UserError(f"--physics {c.physics!r}: expected one of {', '.join(PHYSICS_PRESETS)}")
         if c.connect and c.physics != "default":
             raise UserError(f"--physics {c.physics} applies to a started simulator; the backend at {c.connect} "
                             f"runs its own settings (start it with `namo-bt sim SCENE --physics {c.physics}`)")
@@ -407,7 +404,7 @@ class Mission:
         from namo_bt.bt.publish import ZenohSnapshotPublisher
         from namo_bt.bt.registry import default_registry
         from namo_bt.bt.snapshot import JsonlSink, SnapshotLogger
-        from namo_bt.cli.plan import build_expander
+        from namo_bt.planning.dependencies import default_expander
         from namo_bt.skills.push_executor import PushConfig
         from namo_bt.world_source import register as register_world_leaves
 
@@ -419,7 +416,7 @@ class Mission:
         self.tree = tree
         self.source = make_world_source(c.perception, self.link, scene)
         self.planning = MissionPlanningService(planner=c.planner, seed=c.seed,
-                                               expander=build_expander(not c.dependency_expansion),
+                                               expander=default_expander() if c.dependency_expansion else None,
                                                prefer=c.hypothesis, pusher=c.plan_pusher or c.pusher,
                                                prune=c.hypothesis is None)
         assert self.out_dir is not None
