@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import datetime
 import logging
+import re
 import shutil
 import signal
 import sys
@@ -42,6 +43,7 @@ from namo_bt.world_source import PERCEPTION_MODES, Trajectory, make_world_source
 log = logging.getLogger(__name__)
 
 CONTROLLERS = ("analytic", "learned")
+HYPOTHESIS_LABEL = re.compile(r"^(navigation-only|NAMO|NAMO-[A-Z]|NAMO-\d+)$")
 PLANNERS = ("hybrid-astar", "ompl")
 
 
@@ -255,6 +257,8 @@ class MissionPlanningService(PlanNamoService):
 
     prefer: str | None = None
     backoff_m: tuple[float, ...] = (0.3, 0.6)
+    reject: Callable[[str], None] | None = None    # told when ``prefer`` names no hypothesis of the first plan
+    _prefer_checked: bool = False
 
     def _plan(self, scene: Any, world: Any, expander: Any = None) -> Any:
         plan = super()._plan(scene, world, expander)
@@ -270,6 +274,11 @@ class MissionPlanningService(PlanNamoService):
                     plan = retry
                     break
         if self.prefer:
+            labels = [h.label for h in plan.hypotheses]
+            if self.prefer not in labels and self.reject is not None and not self._prefer_checked:
+                self.reject(f"--hypothesis {self.prefer}: the plan of {scene.name} has no such hypothesis "
+                            f"(its hypotheses: {', '.join(labels)})")
+            self._prefer_checked = True         # later plans (after pushes) may rightly lack it
             for i, hyp in enumerate(plan.hypotheses):
                 if hyp.label == self.prefer and hyp.feasible:
                     plan.selected = i
@@ -315,6 +324,7 @@ class Mission:
         self.out_dir: Path | None = None
         self.report: MissionReport | None = None
         self._preempt_reason = ""
+        self._input_error = ""             # set by _reject_input: the run ends as bad input (exit 2)
         self._ticking = False              # inside executive.run(): a second Ctrl-C may interrupt it
         self.sim_start = 0.0
 
@@ -322,6 +332,12 @@ class Mission:
     def sim_time(self) -> float:
         last = getattr(self.link, "last", None)
         return last.time if last is not None else 0.0
+
+    def _reject_input(self, message: str) -> None:
+        """Bad input found only once the run is under way (e.g. a --hypothesis label the plan lacks):
+        stop, and end with exit code 2 like any bad input."""
+        self._input_error = message
+        self.preempt(message)
 
     def preempt(self, reason: str) -> None:
         """Stop the mission from any thread (signal handler, liveliness callback, test hook)."""
@@ -347,6 +363,9 @@ class Mission:
                             f"runs its own settings (start it with `namo-bt sim SCENE --physics {c.physics}`)")
         if c.timeout_s is not None and c.timeout_s <= 0:
             raise UserError(f"--timeout {c.timeout_s:g}: must be positive")
+        if c.hypothesis is not None and not HYPOTHESIS_LABEL.match(c.hypothesis):
+            raise UserError(f"--hypothesis {c.hypothesis!r}: expected a label of the plan table: navigation-only, "
+                            f"NAMO or NAMO-A, NAMO-B, ... (see `namo-bt plan SCENE`)")
         if c.sim_timeout_s is not None and c.sim_timeout_s <= 0:
             raise UserError(f"--sim-timeout {c.sim_timeout_s:g}: must be positive")
         if c.controller == "learned":
@@ -417,7 +436,8 @@ class Mission:
         self.source = make_world_source(c.perception, self.link, scene)
         self.planning = MissionPlanningService(planner=c.planner, seed=c.seed,
                                                expander=default_expander() if c.dependency_expansion else None,
-                                               prefer=c.hypothesis, pusher=c.plan_pusher or c.pusher,
+                                               prefer=c.hypothesis, reject=self._reject_input,
+                                               pusher=c.plan_pusher or c.pusher,
                                                prune=c.hypothesis is None)
         assert self.out_dir is not None
         self._jsonl = JsonlSink(self.out_dir / "tree.jsonl")
@@ -621,6 +641,8 @@ class Mission:
             status = "LIMIT"
         if status == "PREEMPTED" and reason.startswith("backend lost"):
             status = "FAILURE"
+        if self._input_error:
+            status, reason = "ERROR", self._input_error
         failures = self.recorder.skill_failures if self.recorder is not None else []
         if status == "FAILURE" and failures:
             if failures[-1] not in reason:
@@ -660,7 +682,7 @@ class Mission:
                       "physics": self.link.info.physics if self.link is not None else c.physics,
                       "dependency_expansion": c.dependency_expansion,
                       "backend_pid": self.session.pid if self.session is not None else None},
-            substitutions=substitutions_of(self.tree),
+            substitutions=substitutions_of(self.tree), input_error=bool(self._input_error),
         )
         if status == "SUCCESS":
             if goal_reached(report):

@@ -84,6 +84,7 @@ class MissionReport:
     robot_stopped: bool | None = None             # zero track speed confirmed by the backend at the end
     settings: dict[str, Any] = field(default_factory=dict)
     substitutions: list[dict[str, str]] = field(default_factory=list)   # leaves swapped from their default
+    input_error: bool = False                     # the run stopped on bad input found while running (exit 2)
     files: dict[str, str] = field(default_factory=dict)
 
     @property
@@ -98,9 +99,11 @@ class MissionReport:
 
     @property
     def exit_code(self) -> int:
-        """0 success, 130 interrupted by Ctrl-C, 143 by SIGTERM, else 1 (mission failure)."""
+        """0 success, 2 bad input, 130 interrupted by Ctrl-C, 143 by SIGTERM, else 1 (mission failure or LIMIT)."""
         if self.success:
             return 0
+        if self.input_error:
+            return 2
         if self.status == "PREEMPTED" and "SIGTERM" in self.reason:
             return 143
         if self.status == "PREEMPTED" and ("SIGINT" in self.reason or "interrupted" in self.reason):

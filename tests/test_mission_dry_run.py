@@ -108,3 +108,12 @@ def test_pictures_show_every_plan_and_a_wide_animation(tmp_path: Path):
     assert all(report.files[f"plan_{k}_png"] for k in range(1, 5))
     with Image.open(tmp_path / "run.gif") as gif:
         assert gif.size[0] >= 800
+
+
+def test_an_unknown_hypothesis_is_bad_input_naming_the_valid_ones(tmp_path: Path):
+    with pytest.raises(UserError, match="--hypothesis 'NAMO-z': expected a label of the plan table"):
+        dry_run(tmp_path, hypothesis="NAMO-z")
+    report, _ = dry_run(tmp_path, hypothesis="NAMO-Z", force=True)
+    assert report.exit_code == 2 and report.status == "ERROR"
+    assert report.reason == ("--hypothesis NAMO-Z: the plan of mission-tiny has no such hypothesis "
+                             "(its hypotheses: navigation-only, NAMO)")
