@@ -204,7 +204,7 @@ class MissionPlanningService(PlanNamoService):
 
     * Backing-off space: after a failed push the robot stands against the box, and a plan from that pose
       often finds nothing (its footprint touches the box). When nothing is feasible from the observed pose,
-      the planner is asked again as if the robot stood ``backoff_m`` behind itself (a collision-free pose
+      the decision (and the relocation stage, :meth:`starts`) is asked again as if the robot stood ``backoff_m`` behind itself (a collision-free pose
       straight back); the skills plan their own approach from wherever the robot really is.
     * ``prefer``: execute that hypothesis label instead of the cheapest one whenever it is feasible (e.g.
       NAMO-B for a pusher that cannot do NAMO-A); the mission then plans with ``prune=False``, so a
@@ -214,19 +214,25 @@ class MissionPlanningService(PlanNamoService):
     prefer: str | None = None
     backoff_m: tuple[float, ...] = (0.3, 0.6)
 
-    def _plan(self, scene: Any, world: Any, expander: Any = None) -> Any:
-        plan = super()._plan(scene, world, expander)
+    def starts(self, scene: Any, world: Any) -> Any:
+        """The observed world, then the robot backed off by each of ``backoff_m`` (where collision-free)."""
+        yield world
         robot = (world or {}).get("robot")
-        if plan.selected is None and robot is not None:
-            for back in self.backoff_m:
-                start = backed_off(scene, world, robot, back)
-                if start is None:
-                    continue
-                retry = super()._plan(scene, dict(world, robot=start), expander)
-                if retry.selected is not None:
-                    log.info("planned from %.1f m behind the robot (no plan from its pose)", back)
-                    plan = retry
-                    break
+        for back in self.backoff_m if robot is not None else ():
+            start = backed_off(scene, world, robot, back)
+            if start is not None:
+                yield dict(world, robot=start)
+
+    def _plan(self, scene: Any, world: Any, expander: Any = None, cancel: Any = None) -> Any:
+        plan = None
+        for k, start_world in enumerate(self.starts(scene, world)):
+            retry = super()._plan(scene, start_world, expander, cancel)
+            plan = plan or retry
+            if retry.selected is not None:
+                if k:
+                    log.info("planned from behind the robot (no plan from its pose)")
+                plan = retry
+                break
         if self.prefer:
             for i, hyp in enumerate(plan.hypotheses):
                 if hyp.label == self.prefer and hyp.feasible:

@@ -23,10 +23,11 @@
       <Fallback name="DetourOrRelocate">
         <IsStrategy name="IsNavigationOnly" strategy="{strategy}" expected="navigation-only"/>
         <Sequence name="Interact">
-          <InferBlockers name="InferBlockers" scene="{scene}" world="{world}" plan="{plan}" blockers="{blockers}"/>
+          <InferBlockers name="InferBlockers" scene="{scene}" world="{world}" plan="{plan}" blockers="{blockers}"
+                         reference="{reference}"/>
           <Fallback name="RelocationPlanning">
             <PlanRelocation name="PlanRelocation" scene="{scene}" world="{world}" blockers="{blockers}"
-                            relocations="{relocations}" route="{route}" hypothesis="{hypothesis}"
+                            reference="{reference}" relocations="{relocations}" route="{route}" hypothesis="{hypothesis}"
                             failure="{relocation_failure}"/>
             <ExpandDependenciesLLM name="LLMDependencyExpansion" scene="{scene}" world="{world}"
                                    blockers="{blockers}" failure="{relocation_failure}"
@@ -92,21 +93,23 @@
       <input_port name="world" type="World"/>
       <input_port name="plan" type="NamoPlan"/>
       <output_port name="blockers" type="list[str]"/>
+      <output_port name="reference" type="ReferencePath"/>
     </Action>
     <Action ID="PlanRelocation">
       <input_port name="scene" type="Scene"/>
       <input_port name="world" type="World"/>
       <input_port name="blockers" type="list[str]"/>
+      <input_port name="reference" type="ReferencePath"/>
       <output_port name="relocations" type="list[Relocation]"/>
       <output_port name="route" type="list[Pose2]"/>
       <output_port name="hypothesis" type="Hypothesis"/>
-      <output_port name="failure" type="str"/>
+      <output_port name="failure" type="RelocationFailure"/>
     </Action>
     <Action ID="ExpandDependenciesLLM">
       <input_port name="scene" type="Scene"/>
       <input_port name="world" type="World"/>
       <input_port name="blockers" type="list[str]"/>
-      <input_port name="failure" type="str"/>
+      <input_port name="failure" type="RelocationFailure"/>
       <output_port name="relocations" type="list[Relocation]"/>
       <output_port name="route" type="list[Pose2]"/>
       <output_port name="hypothesis" type="Hypothesis"/>

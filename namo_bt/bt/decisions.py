@@ -3,7 +3,7 @@
 Each calls the :class:`~namo_bt.bt.service.PlanningService` given to ``tree.setup(planning=...)``.
 Planning can take seconds, so unless the service says ``run_inline`` the call runs in a worker
 thread and the behaviour stays RUNNING until it returns: ``update()`` never blocks. A halted
-decision abandons its pending call (its result is dropped).
+decision cancels its pending call: the searches stop at their next cancel poll and the result is dropped.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ from py_trees.common import Status
 
 from namo_bt.bt.ports import PortBinding
 from namo_bt.bt.registry import Factory, NodeType
-from namo_bt.bt.service import PlanningFailed
+from namo_bt.bt.service import CancelChecker, PlanningFailed
+from namo_bt.planning.cancel import CancelFlag
 
 _POOL: concurrent.futures.ThreadPoolExecutor | None = None
 
@@ -34,46 +35,57 @@ class PlanningSetupError(RuntimeError):
 
 
 class PlannerCall(py_trees.behaviour.Behaviour):
-    """Base for decisions: ``call()`` runs the service (inline or in the worker), ``apply(result)``
-    writes outputs and returns the final status. PlanningFailed → FAILURE with the reason."""
+    """Base for decisions: ``request()`` reads the ports (in the tick) and returns the job, a function of
+    a cancel checker that runs the service's stage (inline or in the worker); ``apply(result)`` writes
+    outputs and returns the final status. PlanningFailed → FAILURE with the reason (``on_failure``).
+
+    Halting the leaf (``terminate`` while its job runs) sets the job's cancel flag: the planner's searches
+    poll it and stop within a few milliseconds of CPU (:mod:`namo_bt.planning.cancel`); the result of an
+    abandoned job is dropped."""
 
     def __init__(self, name: str, ports: PortBinding):
         super().__init__(name)
         self.ports = ports
         self.service: Any = None
         self.future: concurrent.futures.Future | None = None
+        self.cancel_flag = CancelFlag()
+        self._job: Callable[[CancelChecker], Any] | None = None
 
     def setup(self, **kwargs: Any) -> None:
         self.service = kwargs.get("planning")
         if self.service is None:
             raise PlanningSetupError(f"decision {self.name} needs tree.setup(planning=<PlanningService>)")
 
-    def call(self) -> Any:
+    def request(self) -> Callable[[CancelChecker], Any]:
         raise NotImplementedError
 
     def apply(self, result: Any) -> Status:
         raise NotImplementedError
 
-    def on_failure(self, reason: str) -> None:
+    def on_failure(self, failure: PlanningFailed) -> None:
         """Hook: record why planning failed."""
 
     def initialise(self) -> None:
         self.future = None
+        self.cancel_flag = CancelFlag()
+        self._job = self.request()
         if not getattr(self.service, "run_inline", False):
-            self.future = _pool().submit(self.call)
+            self.future = _pool().submit(self._job, self.cancel_flag)
 
     def _finish(self, compute: Callable[[], Any]) -> Status:
         try:
             result = compute()
         except PlanningFailed as exc:
             self.feedback_message = str(exc)
-            self.on_failure(str(exc))
+            self.on_failure(exc)
             return Status.FAILURE
         return self.apply(result)
 
     def update(self) -> Status:
         if self.future is None:
-            return self._finish(self.call)
+            job, flag = self._job, self.cancel_flag
+            assert job is not None
+            return self._finish(lambda: job(flag))
         if not self.future.done():
             self.feedback_message = "planning..."
             return Status.RUNNING
@@ -82,7 +94,8 @@ class PlannerCall(py_trees.behaviour.Behaviour):
 
     def terminate(self, new_status: Status) -> None:
         if self.future is not None:
-            self.future.cancel()
+            self.cancel_flag.set()        # a running search stops at its next poll
+            self.future.cancel()          # a queued one never starts
             self.future = None
 
 
@@ -94,8 +107,9 @@ class DecideDetourOrInteract(PlannerCall):
     SUCCESS: a strategy was decided. FAILURE: the planner failed outright. RUNNING: planning.
     """
 
-    def call(self) -> Any:
-        return self.service.decide(self.ports.get("scene"), self.ports.get("world"))
+    def request(self) -> Callable[[CancelChecker], Any]:
+        scene, world = self.ports.get("scene"), self.ports.get("world")
+        return lambda cancel: self.service.decide(scene, world, cancel=cancel)
 
     def apply(self, decision: Any) -> Status:
         self.ports.set("plan", decision.plan)
@@ -118,34 +132,38 @@ class IsStrategy(py_trees.behaviour.Behaviour):
 
 
 class InferBlockers(PlannerCall):
-    """Key blockers on the reference paths (Eq. 4-5).
+    """Key blockers of the decided hypothesis on its reference path (Eq. 4-5).
 
-    Blackboard in: ``scene``, ``world``, ``plan``. Out: ``blockers`` (object ids).
+    Blackboard in: ``scene``, ``world``, ``plan``. Out: ``blockers`` (object ids, in the order the path
+    meets them), ``reference`` (the reference path; its corridor is kept clear by the relocations).
     SUCCESS: at least one blocker. FAILURE: none found (interaction cannot help). RUNNING: planning.
     """
 
-    def call(self) -> Any:
-        return self.service.infer_blockers(self.ports.get("scene"), self.ports.get("world"), self.ports.get("plan"))
+    def request(self) -> Callable[[CancelChecker], Any]:
+        scene, world, plan = self.ports.get("scene"), self.ports.get("world"), self.ports.get("plan")
+        return lambda cancel: self.service.infer_blockers(scene, world, plan, cancel=cancel)
 
-    def apply(self, blockers: Any) -> Status:
-        blockers = list(blockers)
+    def apply(self, found: Any) -> Status:
+        blockers = list(found.blockers)
         self.ports.set("blockers", blockers)
+        self.ports.set("reference", found.reference)
         self.feedback_message = ", ".join(blockers) or "no blockers"
         return Status.SUCCESS if blockers else Status.FAILURE
 
 
 class PlanRelocation(PlannerCall):
-    """Direct relocation planning for the blockers (Eq. 6-9), no LLM.
+    """Direct relocation planning for exactly the given blockers (Eq. 6-9), no LLM.
 
-    Blackboard in: ``scene``, ``world``, ``blockers``. Out: ``relocations`` (execution order),
-    ``route``, ``hypothesis``; on failure ``failure`` (the reason, context for the LLM branch).
+    Blackboard in: ``scene``, ``world``, ``blockers``, ``reference`` (whose corridor the boxes keep
+    clear). Out: ``relocations`` (execution order), ``route``, ``hypothesis``; on failure ``failure``
+    (the relocation failure: its text is the reason; the LLM branch resumes from it).
     SUCCESS: a feasible relocation plan. FAILURE: none. RUNNING: planning.
     """
 
-    def call(self) -> Any:
-        return self.service.plan_relocations(
-            self.ports.get("scene"), self.ports.get("world"), list(self.ports.get("blockers") or [])
-        )
+    def request(self) -> Callable[[CancelChecker], Any]:
+        scene, world = self.ports.get("scene"), self.ports.get("world")
+        blockers, reference = list(self.ports.get("blockers") or []), self.ports.get("reference")
+        return lambda cancel: self.service.plan_relocations(scene, world, blockers, reference, cancel=cancel)
 
     def apply(self, plan: Any) -> Status:
         self.ports.set("relocations", list(plan.relocations))
@@ -154,15 +172,16 @@ class PlanRelocation(PlannerCall):
         self.feedback_message = f"{len(plan.relocations)} relocation(s)"
         return Status.SUCCESS
 
-    def on_failure(self, reason: str) -> None:
-        self.ports.set("failure", reason)
+    def on_failure(self, failure: PlanningFailed) -> None:
+        self.ports.set("failure", failure.failure)
 
 
 class ExpandDependenciesLLM(PlanRelocation):
     """LLM fallback (Eq. 10): only reached when direct relocation failed; the proposal of auxiliary
     obstacles and order is verified by the planner inside the service.
 
-    Blackboard in: ``scene``, ``world``, ``blockers``, ``failure``. Out: ``relocations``, ``route``,
+    Blackboard in: ``scene``, ``world``, ``blockers``, ``failure`` (what PlanRelocation wrote: the
+    expansion resumes from its blocker, world and robot pose). Out: ``relocations``, ``route``,
     ``hypothesis``; ``llm_calls`` incremented per call. SUCCESS: a verified plan. FAILURE: rejected
     or no proposal. RUNNING: waiting for the LLM/planner.
     """
@@ -171,13 +190,12 @@ class ExpandDependenciesLLM(PlanRelocation):
         self.ports.set("llm_calls", int(self.ports.get("llm_calls") or 0) + 1)
         super().initialise()
 
-    def call(self) -> Any:
-        return self.service.expand_dependencies(
-            self.ports.get("scene"), self.ports.get("world"),
-            list(self.ports.get("blockers") or []), str(self.ports.get("failure") or ""),
-        )
+    def request(self) -> Callable[[CancelChecker], Any]:
+        scene, world = self.ports.get("scene"), self.ports.get("world")
+        blockers, failure = list(self.ports.get("blockers") or []), self.ports.get("failure")
+        return lambda cancel: self.service.expand_dependencies(scene, world, blockers, failure, cancel=cancel)
 
-    def on_failure(self, reason: str) -> None:
+    def on_failure(self, failure: PlanningFailed) -> None:
         """The LLM branch has no further fallback; the reason stays in feedback_message."""
 
 

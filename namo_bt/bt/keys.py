@@ -28,6 +28,7 @@ HYPOTHESIS = "hypothesis"
 STRATEGY = "strategy"
 ROUTE = "route"
 BLOCKERS = "blockers"
+REFERENCE = "reference"
 RELOCATIONS = "relocations"
 RELOCATION = "relocation"
 RELOCATION_INDEX = "relocation_index"
@@ -47,11 +48,13 @@ KEYS: dict[str, KeySpec] = {
         KeySpec(HYPOTHESIS, "Hypothesis", "the hypothesis being executed (plan.selected)"),
         KeySpec(STRATEGY, "str", "'navigation-only', 'namo' or 'blocked' (nothing feasible without relocation)"),
         KeySpec(ROUTE, "list[Pose2]", "base route to the goal, valid after all relocations are done"),
-        KeySpec(BLOCKERS, "list[str]", "ids of key blockers inferred on the reference paths"),
+        KeySpec(BLOCKERS, "list[str]", "ids of key blockers inferred on the decided hypothesis' reference path"),
+        KeySpec(REFERENCE, "ReferencePath", "the reference path the blockers block; relocations keep its corridor clear"),
         KeySpec(RELOCATIONS, "list[Relocation]", "planned relocations in execution order"),
         KeySpec(RELOCATION, "Relocation", "the relocation being executed (set by ForEachRelocation)"),
         KeySpec(RELOCATION_INDEX, "int", "index of the current relocation in `relocations`"),
-        KeySpec(RELOCATION_FAILURE, "str", "why direct relocation planning failed (context for the LLM branch)"),
+        KeySpec(RELOCATION_FAILURE, "RelocationFailure",
+                "why direct relocation planning failed (str() is the reason; the LLM branch resumes from it)"),
         KeySpec(CONTACT_MODE, "ContactMode", "current (face, anchor) contact mode of the pusher, or None"),
         KeySpec(REPLANS, "int", "number of replans done so far (written by RateLimitedReplan)"),
         KeySpec(LLM_CALLS, "int", "number of LLM dependency-expansion calls"),

@@ -6,7 +6,8 @@ then the offline geometric reasoner) for auxiliary obstacles A_i and precedences
 hypothesis with the deterministic relocation planner: every auxiliary obstacle is relocated in order (the
 world is updated after each), then the blocker itself must become relocatable. The first verified hypothesis
 is returned; every rejected one is logged with its reason. Nothing unverified is ever returned, and no
-provider failure propagates.
+provider failure propagates; a cancellation of the planning call (the ``cancel`` checker of the ``nav``
+context in ``relocation_kwargs``) does, between reasoner calls and inside every verification.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from namo_bt.llm.context import FailureContext, build_failure_context
 from namo_bt.llm.geometric import GeometricReasoner
 from namo_bt.llm.openai_provider import LLMConfig, OpenAIReasoner
 from namo_bt.llm.reasoner import DependencyHypothesis, Reasoner, ReasonerError
+from namo_bt.planning.cancel import check_cancel
 from namo_bt.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -156,7 +158,9 @@ class DependencyExpander:
         self.contexts.append(x_fail)
         rejected: list[str] = []
         tried: set[tuple[str, ...]] = set()
+        cancel = getattr(extra.get("nav"), "cancel", None)    # the planning call's cancel checker
         for reasoner in self.reasoners:
+            check_cancel(cancel, "dependency expansion")
             try:
                 reply = reasoner.propose(x_fail)
             except ReasonerError as exc:
@@ -177,6 +181,7 @@ class DependencyExpander:
                 if hyp.auxiliary in tried or len(tried) >= self.max_hypotheses:
                     continue
                 tried.add(hyp.auxiliary)
+                check_cancel(cancel, "dependency expansion")
                 expansion, reason = self._verify(world, hyp, robot_pose, next_goal, extra)
                 self.attempts.append(ExpansionAttempt(blocker_id, hyp.auxiliary, hyp.source, reason))
                 if expansion is not None:

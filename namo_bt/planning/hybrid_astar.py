@@ -38,6 +38,7 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from namo_bt.geometry import Pose2, wrap_angle
+from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.grid import MAX_ROT_STEP, OccupancyGrid, cell_graph, centre_connected
 from namo_bt.planning.pose_space import pose_space_connected
 
@@ -57,6 +58,8 @@ NO_POSE_PATH = ("the goal is not reachable: no collision-free sequence of footpr
                 "heading) connects start and goal")
 #: Default expansion budget of the fine pass.
 FINE_BUDGET = 2500
+#: Expansions between two polls of the caller's cancel checker (an expansion costs ~0.1-0.5 ms).
+CANCEL_CHECK_EVERY = 16
 #: Successor verdicts remembered per grid (see :meth:`HybridAStar.search`).
 SUCC_CACHE_LIMIT = 20_000
 #: Straight steps along an off-lattice start yaw (m) and how many of them either way.
@@ -203,8 +206,10 @@ class HybridAStar:
     """One query: start -> goal for a footprint + margin on a grid, within a deadline."""
 
     def __init__(self, grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float],
-                 margin: float, deadline: float):
+                 margin: float, deadline: float, cancel: CancelChecker | None = None):
         self.grid = grid
+        self.cancel = cancel
+        self._polls = 0
         self.start = start
         self.goal = goal
         self.footprint = footprint
@@ -220,8 +225,12 @@ class HybridAStar:
         return self.grid.all_free(samples, self.footprint, self.margin)
 
     def check_deadline(self) -> None:
+        """The wall-clock safety net, and every CANCEL_CHECK_EVERY calls the caller's cancel checker."""
         if time.perf_counter() > self.deadline:
             raise _Deadline
+        self._polls += 1
+        if self.cancel is not None and self._polls % CANCEL_CHECK_EVERY == 0:
+            check_cancel(self.cancel, "Hybrid A*")
 
     # --- analytic shot -----------------------------------------------------------------------------
     def connect(self, x: float, y: float, yaw: float, tx: float, ty: float, final_yaw: float | None,
@@ -508,17 +517,19 @@ def _lattice_heading(yaw: float) -> int:
 
 def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float],
                       margin: float, time_limit: float, configs: tuple[SearchConfig, ...] = (COARSE, FINE),
-                      smooth: bool = True, max_expansions: int | None = None) -> SearchOutcome:
+                      smooth: bool = True, max_expansions: int | None = None,
+                      cancel: CancelChecker | None = None) -> SearchOutcome:
     """Full query: validity checks, coarse then fine lattice search, shortcutting.
 
     The passes are bounded by their expansion budgets (``max_expansions``, when given, caps all passes
     together), so the outcome is a function of the inputs; ``time_limit`` is only a safety net that
     reports ``timeout``. Before the fine pass, :func:`~namo_bt.planning.pose_space.pose_space_connected`
-    may prove ``no_path``.
+    may prove ``no_path``. ``cancel`` is polled every CANCEL_CHECK_EVERY expansions; once it returns True
+    the query raises :class:`~namo_bt.planning.cancel.PlanningCancelled`.
     """
     budget = None if max_expansions is None else max(0, int(max_expansions))
     t0 = time.perf_counter()
-    planner = HybridAStar(grid, start, goal, footprint, margin, t0 + time_limit)
+    planner = HybridAStar(grid, start, goal, footprint, margin, t0 + time_limit, cancel)
     if not grid.footprint_free(start, footprint, margin):
         return SearchOutcome("invalid_start", reason=f"start pose {start.as_deg_list()} is in collision "
                              "or out of bounds")
@@ -538,6 +549,7 @@ def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint:
         motions: list = []
         status = "no_path"
         for k, cfg in enumerate(configs):
+            check_cancel(cancel, "Hybrid A*")
             if budget is not None:
                 left = budget - planner.expansions
                 if left <= 0:
@@ -557,6 +569,7 @@ def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint:
                 return SearchOutcome("no_path", expansions=planner.expansions,
                                      reason="the goal is not reachable: no free corridor wide enough for "
                                             "the footprint connects start and goal")
+        check_cancel(cancel, "Hybrid A*")
         # an effort-bounded (local) query gets no whole-map proof: its caller only asks "within this effort?"
         if status == "capped" and budget is None and not pose_space_connected(grid, start, goal, footprint, margin):
             return SearchOutcome("no_path", expansions=planner.expansions, reason=NO_POSE_PATH)

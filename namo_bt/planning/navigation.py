@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from namo_bt.geometry import Pose2, wrap_angle
+from namo_bt.planning.cancel import CancelChecker
 from namo_bt.planning.grid import OccupancyGrid
 
 PLANNERS = ("hybrid-astar", "ompl")
@@ -65,7 +66,7 @@ def poses_from_array(arr: np.ndarray) -> list[Pose2]:
 
 def plan_path(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float], margin: float, *,
               planner: str = "hybrid-astar", time_limit: float = 2.0, seed: int = 0,
-              max_expansions: int | None = None) -> NavResult:
+              max_expansions: int | None = None, cancel: CancelChecker | None = None) -> NavResult:
     """Plan a collision-free path from ``start`` to exactly ``goal`` (see :func:`plan_between`).
 
     A start or goal that is collision-free but inside the margin is left (entered) along the short
@@ -82,7 +83,7 @@ def plan_path(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[f
     if tail is None:
         return NavResult("invalid_goal", planner=planner, reason=_no_way_out("goal", goal, margin))
     res = plan_between(grid, start_used, goal_used, footprint, margin, planner=planner, time_limit=time_limit,
-                       seed=seed, max_expansions=max_expansions)
+                       seed=seed, max_expansions=max_expansions, cancel=cancel)
     if not res.ok or (len(lead) == 1 and len(tail) == 1):
         return res
     path = lead[:-1] + res.path + tail[::-1][1:]
@@ -109,13 +110,14 @@ def _no_way_out(label: str, pose: Pose2, margin: float) -> str:
 
 def plan_between(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float], margin: float,
                  *, planner: str = "hybrid-astar", time_limit: float = 2.0, seed: int = 0,
-                 max_expansions: int | None = None) -> NavResult:
+                 max_expansions: int | None = None, cancel: CancelChecker | None = None) -> NavResult:
     """Plan a collision-free path from ``start`` to exactly ``goal`` for the footprint grown by ``margin``.
 
     Hybrid A* is bounded by expansion budgets (default: its passes' own; ``max_expansions`` caps them all),
     so the same call gives the same result on a busy or an idle machine; ``time_limit`` is a safety net.
     With the default budgets, a Hybrid A* query that runs out of budget falls back to OMPL seeded with
-    ``seed`` and bounded by a check budget (also reproducible).
+    ``seed`` and bounded by a check budget (also reproducible). ``cancel`` (see
+    :mod:`namo_bt.planning.cancel`) stops either planner with :class:`~namo_bt.planning.cancel.PlanningCancelled`.
     """
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner '{planner}' (choose from {', '.join(PLANNERS)})")
@@ -123,7 +125,8 @@ def plan_between(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tupl
     if planner == "hybrid-astar":
         from namo_bt.planning.hybrid_astar import plan_hybrid_astar
 
-        out = plan_hybrid_astar(grid, start, goal, footprint, margin, time_limit, max_expansions=max_expansions)
+        out = plan_hybrid_astar(grid, start, goal, footprint, margin, time_limit, max_expansions=max_expansions,
+                                cancel=cancel)
         status, poses, expansions, reason = out.status, out.poses, out.expansions, out.reason
         if status == "timeout" and max_expansions is None and "budget" in reason:
             # the lattices missed a passage (or a long detour): a seeded, check-bounded OMPL run as the
@@ -131,7 +134,8 @@ def plan_between(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tupl
             from namo_bt.planning.ompl_planner import plan_ompl
 
             left = max(0.0, time_limit - (time.perf_counter() - t0))
-            st2, poses2, _ = plan_ompl(grid, start, goal, footprint, margin, left, seed, max_checks=FALLBACK_CHECKS)
+            st2, poses2, _ = plan_ompl(grid, start, goal, footprint, margin, left, seed, max_checks=FALLBACK_CHECKS,
+                                       cancel=cancel)
             if st2 == "ok":
                 status, poses, reason = st2, poses2, ""
             else:
@@ -139,7 +143,7 @@ def plan_between(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tupl
     else:
         from namo_bt.planning.ompl_planner import plan_ompl
 
-        status, poses, reason = plan_ompl(grid, start, goal, footprint, margin, time_limit, seed)
+        status, poses, reason = plan_ompl(grid, start, goal, footprint, margin, time_limit, seed, cancel=cancel)
         expansions = 0
     elapsed = time.perf_counter() - t0
     if status != "ok":

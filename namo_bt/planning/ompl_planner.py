@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from namo_bt.geometry import Pose2
+from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.grid import MAX_ROT_STEP, OccupancyGrid, centre_connected, densify_poses
 
 _OMPL = None
@@ -51,8 +52,9 @@ def _make_motion_validator(ob, si, grid: OccupancyGrid, footprint, margin, step:
 
 def plan_ompl(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float], margin: float,
               time_limit: float, seed: int = 0, planner: str = "rrtconnect", precheck: bool = True,
-              max_checks: int = 40000) -> tuple[str, np.ndarray, str]:
-    """Solve one query with OMPL; returns (status, dense (N, 3) poses, reason)."""
+              max_checks: int = 40000, cancel: CancelChecker | None = None) -> tuple[str, np.ndarray, str]:
+    """Solve one query with OMPL; returns (status, dense (N, 3) poses, reason). ``cancel`` ends the solve
+    through its termination condition and then raises :class:`~namo_bt.planning.cancel.PlanningCancelled`."""
     ob, og, ou = _ompl()
     if not grid.footprint_free(start, footprint, margin):
         return "invalid_start", np.zeros((0, 3)), f"start pose {start.as_deg_list()} is in collision or out of bounds"
@@ -109,8 +111,10 @@ def plan_ompl(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[f
     # wall clock is only a safety net
     deadline = time.perf_counter() + float(time_limit)
     budget = int(max_checks)
-    ptc = ob.PlannerTerminationCondition(lambda: checks[0] >= budget or time.perf_counter() > deadline)
+    stop = cancel or (lambda: False)
+    ptc = ob.PlannerTerminationCondition(lambda: checks[0] >= budget or time.perf_counter() > deadline or stop())
     result = ss.solve(ptc)
+    check_cancel(cancel, "OMPL")
     if result != ob.PlannerStatus.EXACT_SOLUTION:
         why = f"its budget of {budget} checks" if checks[0] >= budget else f"the time limit of {time_limit:g} s"
         return "timeout", np.zeros((0, 3)), (f"OMPL {planner} found no path within {why} "

@@ -23,6 +23,7 @@ import numpy as np
 from namo_bt.contact import FACES, ContactMode, sticking_motion
 from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.box_raster import ObstacleRaster, RectCSpace
+from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.grid import OccupancyGrid, cell_graph
 from namo_bt.pushers import LCR, Pusher
 
@@ -55,6 +56,8 @@ GEODESIC_LIMIT_FACTOR = 3.0
 GEODESIC_LIMIT_PAD = 2.0
 #: Radius (m) around a failed switch in which the same switch is not tried again.
 BAN_RADIUS = 0.35
+#: Expansions between two polls of the caller's cancel checker (an expansion costs ~0.2-1 ms).
+CANCEL_CHECK_EVERY = 8
 
 
 @dataclass(frozen=True)
@@ -350,7 +353,8 @@ class PushSearch:
 
     def search(self, start: Pose2, goal: Pose2, robot_pose: Pose2 | None = None,
                banned_switches: Sequence[tuple[float, float, str]] = (),
-               approachable: np.ndarray | None = None) -> PushPlan | PushSearchFailure:
+               approachable: np.ndarray | None = None, cancel: CancelChecker | None = None
+               ) -> PushPlan | PushSearchFailure:
         """Weighted A* from ``start`` to within tolerance of ``goal``. ``approachable``: (M,) bool, modes
         the robot can reach first (see :meth:`approachable_modes`).
 
@@ -358,6 +362,7 @@ class PushSearch:
         (switches that the navigation check found unreachable; the search is re-run lazily without them).
         Near the goal a last, partial step of the current mode may end the push exactly on the target.
         The search is bounded by its expansion budget only, so its answer depends on the inputs alone.
+        ``cancel`` is polled every CANCEL_CHECK_EVERY expansions (:class:`~namo_bt.planning.cancel.PlanningCancelled`).
         """
         p = self.p
         if not self.can_turn and abs(wrap_angle(goal.yaw - start.yaw)) > p.yaw_tol:
@@ -420,6 +425,8 @@ class PushSearch:
             expansions += 1
             if expansions > budget:
                 return PushSearchFailure("budget", expansions)
+            if cancel is not None and expansions % CANCEL_CHECK_EVERY == 0:
+                check_cancel(cancel, "push search")
             allp = compose_many(q, local_all)
             nxt = allp[:n_modes]                                           # (M,3) object poses
             ok = self.box_free(nxt)

@@ -36,6 +36,7 @@ from namo_bt.contact import ContactMode, select_face
 from namo_bt.geometry import Pose2, footprint_polygon, wrap_angle
 from namo_bt.planning.blockers import sweep_corridor
 from namo_bt.planning.box_raster import ObstacleRaster, path_length
+from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.grid import OccupancyGrid
 from namo_bt.planning.placements import CandidateGenerator
 from namo_bt.planning.push_search import (
@@ -286,7 +287,8 @@ class _Planner:
         banned: list[tuple[float, float, str]] = []
         out: Relocation | RejectedCandidate | None = None
         for _ in range(1 + self.params.switch_retries):
-            found = self.search.search(self.box.pose, target, self.robot_pose, banned, self.approachable)
+            found = self.search.search(self.box.pose, target, self.robot_pose, banned, self.approachable,
+                                       cancel=self.nav.cancel)
             if isinstance(found, PushSearchFailure):
                 if out is not None:
                     return out
@@ -429,10 +431,12 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
     movables left out of the downstream check (later blockers that will be moved anyway).
     ``exclude_targets``: targets already tried by a caller that backtracks. ``cost_bound``: relocations
     with J_man at or above it are useless to the caller (they cannot beat its best plan): candidates whose
-    lower bound reaches it are not evaluated.
+    lower bound reaches it are not evaluated. ``nav.cancel`` (:mod:`namo_bt.planning.cancel`) is polled
+    per candidate and inside the push and navigation searches.
     """
     params = params or RelocationParams()
     nav = nav or NavContext(planner=planner, seed=seed)
+    check_cancel(nav.cancel, "relocation")
     pl = _Planner(world, obstacle_id, robot_pose, next_goal, protect, ignore, params, nav)
     pl.cost_bound = cost_bound
     gen = CandidateGenerator(pl.search, pl.box, robot_pose, pl.approachable, pl.exact, world.bounds,
@@ -443,7 +447,7 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
     failed: list[Pose2] = []
     tried = 0
     bounded = False
-    for lb, t in _best_first(gen, params.level_limits, world.planner.alpha, progress, obstacle_id):
+    for lb, t in _best_first(gen, params.level_limits, world.planner.alpha, progress, obstacle_id, nav.cancel):
         if lb >= cost_bound:
             bounded = True
             break
@@ -451,6 +455,7 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
             break
         if _near_any(t, exclude_targets, 0.15) or _near_any(t, failed, params.failure_radius):
             continue
+        check_cancel(nav.cancel, "relocation")
         tried += 1
         out = pl.evaluate(t)
         if isinstance(out, RejectedCandidate):
@@ -468,7 +473,8 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
 
 
 def _best_first(gen: CandidateGenerator, limits: Sequence[float], alpha: float,
-                progress: Callable[[str], None] | None, oid: str) -> Iterator[tuple[float, Pose2]]:
+                progress: Callable[[str], None] | None, oid: str, cancel: CancelChecker | None = None
+                ) -> Iterator[tuple[float, Pose2]]:
     """Candidates in increasing lower bound over all levels: the next level (farther targets, whose bounds
     are at least alpha x the previous limit) is generated only when its bounds could be the smallest."""
     heap: list[tuple[float, int, tuple[float, float, float]]] = []
@@ -477,6 +483,7 @@ def _best_first(gen: CandidateGenerator, limits: Sequence[float], alpha: float,
     while True:
         while pending and (not heap or heap[0][0] > alpha * gen.done):
             limit = pending.pop(0)
+            check_cancel(cancel, "relocation")
             level = gen.level(limit)
             for pose, lb in zip(level.poses.tolist(), level.lower_bounds.tolist(), strict=True):
                 heapq.heappush(heap, (lb, count, tuple(pose)))

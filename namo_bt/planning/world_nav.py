@@ -3,6 +3,7 @@
 The NAMO planner asks many questions of the form "can the robot drive from A to B in this world?", where
 the world is the scene with some boxes moved, removed or with extra forbidden regions. :class:`NavContext`
 holds the planner options, builds one occupancy grid per distinct world (cached) and counts the queries.
+Its ``cancel`` checker reaches every query made through it (and the searches that share it).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 from shapely.geometry import Polygon
 
 from namo_bt.geometry import Pose2
+from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.grid import OccupancyGrid
 from namo_bt.planning.navigation import NavResult, plan_path
 from namo_bt.scene import Scene
@@ -36,6 +38,8 @@ class NavContext:
     _fixed: dict = field(default_factory=dict, repr=False)
     pruned: int = 0
     _stamp_cache: dict = field(default_factory=dict, repr=False)   # rasterised boxes by pose
+    #: the caller's cancel checker (:mod:`namo_bt.planning.cancel`), polled by every query of this context
+    cancel: CancelChecker | None = field(default=None, repr=False)
 
     def maybe_connected(self, grid: OccupancyGrid, start: Pose2, goal: Pose2, radius: float) -> bool:
         """False only when no path can exist: start and goal are not connected even for the footprint's
@@ -95,6 +99,7 @@ class NavContext:
              tag: object = None, time_limit: float | None = None, max_expansions: int | None = None) -> NavResult:
         """A navigation query for the scene's robot footprint and safety margin; ``max_expansions`` bounds
         the search effort (for local queries such as walking round a box: no sampling fallback)."""
+        check_cancel(self.cancel, "navigation query")
         grid = self.grid(world, extra_polygons, tag, allowed)
         limit = self.time_limit if time_limit is None else time_limit
         # searches are effort-bounded, so the answer does not depend on the time limit (a safety net):
@@ -120,7 +125,8 @@ class NavContext:
             return NavResult("no_path", planner=self.planner,
                              reason="start and goal lie in different free regions (inscribed-disc check)")
         return plan_path(grid, start, goal, world.robot.footprint, world.planner.safety_margin,
-                         planner=self.planner, time_limit=limit, seed=self.seed, max_expansions=max_expansions)
+                         planner=self.planner, time_limit=limit, seed=self.seed, max_expansions=max_expansions,
+                         cancel=self.cancel)
 
 
 def forbidden_mask(grid: OccupancyGrid, polygons: Sequence[Polygon], allowed: Polygon | None) -> np.ndarray:
