@@ -15,6 +15,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from namo_bt.geometry import Pose2, wrap_angle
+from namo_bt.planning.cancel import CancelChecker, check_cancel
 
 
 class ObstacleRaster:
@@ -132,6 +133,8 @@ class RectCSpace:
     """
 
     TILE = 32
+    #: tiles built per FFT batch; the ``cancel`` checker is polled between batches
+    BATCH = 8
 
     def __init__(self, raster: ObstacleRaster, length: float, width: float, margin: float = 0.0,
                  yaw_bins: int = 72):
@@ -158,6 +161,8 @@ class RectCSpace:
         self._fft_shape = (fft.next_fast_len(w + 2 * r, real=True), fft.next_fast_len(w + 2 * r, real=True))
         self._kernels: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._whole_spec: tuple | None = None
+        #: the planning call's cancel checker (:mod:`namo_bt.planning.cancel`), polled between map builds
+        self.cancel: CancelChecker | None = None
 
     def _kernel(self, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Kernel spectrum of bin ``b`` and its in-bounds masks (columns, rows)."""
@@ -258,10 +263,12 @@ class RectCSpace:
             if len(todo) * 4 > per_bin:     # most of a map at once: whole maps are cheaper in one FFT each
                 bins, counts = np.unique(todo // per_bin, return_counts=True)
                 for bb in bins[counts * 4 > per_bin].tolist():
+                    check_cancel(self.cancel, "map build")
                     self._build_whole(bb)
                 todo = todo[~self._built[todo]]
-            if len(todo):
-                self._build(todo)
+            for k in range(0, len(todo), self.BATCH):
+                check_cancel(self.cancel, "map build")
+                self._build(todo[k:k + self.BATCH])
         if all_inside:
             return self._stack[b, iy, ix]
         return self._stack[b, iy, ix] & inside

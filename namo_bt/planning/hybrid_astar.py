@@ -559,7 +559,7 @@ def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint:
             # the pose-space proof (~0.1-0.3 s per grid) only where a dead end is likely: the previous pass
             # ran out of lattice, not of budget (a capped pass gets the proof at the end)
             if (k > 0 and status == "no_path" and budget is None
-                    and not pose_space_connected(grid, start, goal, footprint, margin)):
+                    and not pose_space_connected(grid, start, goal, footprint, margin, cancel=cancel)):
                 return SearchOutcome("no_path", expansions=planner.expansions, reason=NO_POSE_PATH)
             status, verts, motions = planner.search(cfg)
             if status == "ok":
@@ -571,7 +571,8 @@ def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint:
                                             "the footprint connects start and goal")
         check_cancel(cancel, "Hybrid A*")
         # an effort-bounded (local) query gets no whole-map proof: its caller only asks "within this effort?"
-        if status == "capped" and budget is None and not pose_space_connected(grid, start, goal, footprint, margin):
+        if status == "capped" and budget is None and not pose_space_connected(grid, start, goal, footprint, margin,
+                                                                                cancel=cancel):
             return SearchOutcome("no_path", expansions=planner.expansions, reason=NO_POSE_PATH)
         if status == "capped":
             return SearchOutcome("timeout", expansions=planner.expansions,

@@ -19,6 +19,7 @@ import numpy as np
 from scipy import ndimage
 
 from namo_bt.geometry import Pose2
+from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.grid import EPS, OccupancyGrid
 
 #: Heading bins of the configuration-space maps.
@@ -46,8 +47,9 @@ def _dilate(spectrum: np.ndarray, shape: tuple[int, int], kernel: np.ndarray, ou
 
 
 def possibly_free(grid: OccupancyGrid, footprint: tuple[float, float], margin: float,
-                  bins: int = HEADING_BINS) -> np.ndarray:
-    """(bins, ny, nx) bool: configuration cells that may contain a free pose (a superset, see module doc)."""
+                  bins: int = HEADING_BINS, cancel: CancelChecker | None = None) -> np.ndarray:
+    """(bins, ny, nx) bool: configuration cells that may contain a free pose (a superset, see module doc);
+    ``cancel`` is polled once per heading bin."""
     key = ("_pose_space", float(footprint[0]), float(footprint[1]), float(margin), bins)
     cached = grid.cache.get(key)
     if cached is not None:
@@ -69,6 +71,7 @@ def possibly_free(grid: OccupancyGrid, footprint: tuple[float, float], margin: f
         off = np.arange(-r, r + 1) * res
         gx, gy = np.meshgrid(off, off)
         for k in range((bins + 1) // 2):      # a rectangle at yaw + pi is the same rectangle
+            check_cancel(cancel, "pose-space proof")
             yaw = 2.0 * math.pi * k / bins
             c, s = math.cos(yaw), math.sin(yaw)
             lx, ly = c * gx + s * gy, -s * gx + c * gy
@@ -111,14 +114,16 @@ def _components(free: np.ndarray) -> np.ndarray:
 
 
 def pose_space_connected(grid: OccupancyGrid, a: Pose2, b: Pose2, footprint: tuple[float, float],
-                         margin: float, bins: int | None = None) -> bool:
+                         margin: float, bins: int | None = None, cancel: CancelChecker | None = None) -> bool:
     """False only when no collision-free motion can join poses ``a`` and ``b`` (see module docstring);
     ``bins`` defaults to :func:`heading_bins` of the grid."""
     bins = bins or heading_bins(grid)
     key = ("_pose_space_labels", float(footprint[0]), float(footprint[1]), float(margin), bins)
     labels = grid.cache.get(key)
     if labels is None:
-        labels = grid.cache[key] = _components(possibly_free(grid, footprint, margin, bins))
+        free = possibly_free(grid, footprint, margin, bins, cancel)
+        check_cancel(cancel, "pose-space proof")
+        labels = grid.cache[key] = _components(free)
     ny, nx = grid.occupied.shape
 
     def label(p: Pose2) -> int:

@@ -205,6 +205,12 @@ class PushSearch:
         self.max_dtheta = float(np.max(np.abs(self.table.motion[:, 2]))) or 1e-6
         self.min_travel = float(np.min(np.hypot(self.table.motion[:, 0], self.table.motion[:, 1])))
 
+    def set_cancel(self, cancel: CancelChecker | None) -> None:
+        """Poll ``cancel`` in the lazy map builds too (the search itself gets it as an argument)."""
+        for cs in (self.robot_cs, self.box_cs, self._robot_band, self._box_band):
+            if cs is not None:
+                cs.cancel = cancel
+
     # --- feasibility of robot configurations ---------------------------------------------------------
     def robot_free(self, poses: np.ndarray) -> np.ndarray:
         free = self.robot_cs.free(poses)

@@ -190,6 +190,7 @@ class _Planner:
         self.search = PushSearch(self.box.size, raster, world.robot.footprint, pl.safety_margin,
                                  pl.alpha, pl.beta, pl.gamma, replace(params.push, exact_box_clearance=clearance),
                                  exact=exact_grid)
+        self.search.set_cancel(nav.cancel)
         full = ObstacleRaster(world.bounds, polys + [self.box.polygon], resolution=0.05)
         from scipy import ndimage
 
