@@ -20,6 +20,7 @@ from namo_bt.skills.link import Observation, observed_scene
 from namo_bt.skills.push_executor import _PLANNER_POOL, FAILURE, SUCCESS, PhaseTick, stow_command
 
 from namo_bt.geometry import Pose2
+from namo_bt.planning.cancel import CancelFlag
 from namo_bt.planning.grid import OccupancyGrid
 from namo_bt.planning.navigation import plan_path
 from namo_bt.scene import Scene
@@ -39,17 +40,20 @@ class NavigatePhase:
         self.margin, self.time_limit = margin, time_limit
         self.follower: PathFollower | None = None
         self._future: Future | None = None
+        self._cancel = CancelFlag()           # set by cancel(): stops the planner call in the worker
         self._best = math.inf                 # shortest remaining path length seen so far ...
         self._best_time: float | None = None  # ... and when
 
     def cancel(self) -> None:
+        self._cancel.set()
         if self._future is not None:
             self._future.cancel()
 
     def _plan(self, world: Scene, start: Pose2) -> list[Pose2]:
         grid = OccupancyGrid.from_scene(world)
         for margin in (self.margin, 0.0):
-            res = plan_path(grid, start, self.goal, world.robot.footprint, margin, time_limit=self.time_limit)
+            res = plan_path(grid, start, self.goal, world.robot.footprint, margin, time_limit=self.time_limit,
+                            cancel=self._cancel)
             if res.ok:
                 return res.path
         if self.route:

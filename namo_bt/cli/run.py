@@ -10,9 +10,7 @@ backend unreachable, 130 / 143 stopped by Ctrl-C / SIGTERM (partial report writt
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import threading
 from pathlib import Path
 
 from namo_bt.cli.tree import add_substitution_arguments, substitution_from_args
@@ -69,14 +67,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"report: {report.files.get('report')}")
     if not report.success:
         print(f"namo-bt run: mission {report.status.lower()}: {report.reason}", file=sys.stderr)
-    if report.status in ("PREEMPTED", "LIMIT") and _busy_workers():
-        # a planner call abandoned by the halted tree is still computing in a worker thread; the
-        # interpreter would wait for it at exit. Everything is written and the backend is down: leave now.
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(report.exit_code)
+    # no forced exit: halting the tree cancelled any planning call still running in a worker thread
+    # (namo_bt.planning.cancel), so the interpreter's exit does not wait on it
     return report.exit_code
-
-
-def _busy_workers() -> bool:
-    return any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread())
