@@ -99,7 +99,7 @@ def test_pictures_show_every_plan_and_a_wide_animation(tmp_path: Path):
     from PIL import Image
 
     config = MissionConfig(scene=TINY, out_dir=tmp_path, dry_run=True, quiet=True, handle_signals=False,
-                           substitution=from_swaps(["WorldConsistent=failure"]))
+                           substitution=from_swaps(["Navigate=failure"]))      # pushes, then replans
     report = run_mission(config)
     assert report.plans == 4 and not report.success
     names = sorted(p.name for p in tmp_path.glob("plan*.png"))
