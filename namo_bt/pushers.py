@@ -21,6 +21,7 @@ through the box centre), so its plans keep the box heading.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
@@ -75,6 +76,11 @@ class Pusher:
         return self.kind != "body"
 
     @property
+    def selects_anchor(self) -> bool:
+        """True when the pusher chooses among the L/C/R anchors of a face (else always the centre)."""
+        return self.kind == "lcr"
+
+    @property
     def reach(self) -> float:
         """Distance (m) from the base centre, straight ahead, to the pushing point."""
         return self.geometry.push_tcp_forward if self.uses_arm else self.geometry.front_x
@@ -84,6 +90,22 @@ class Pusher:
         if self.uses_arm:
             return contact_base_pose(box, size, mode, standoff, self.geometry)
         return body_contact_pose(box, size, mode, standoff, self.geometry)
+
+    def pushing_point(self, base: Pose2, tcp: Sequence[float]) -> tuple[float, float]:
+        """World position of the point that pushes: the arm's pad centre (the TCP) or, without an arm, the
+        middle of the base's front edge."""
+        if self.uses_arm:
+            return float(tcp[0]), float(tcp[1])
+        f = self.geometry.front_x
+        return base.x + f * math.cos(base.yaw), base.y + f * math.sin(base.yaw)
+
+    def lead(self, tcp: Sequence[float], direction: Sequence[float]) -> float:
+        """How far the pushing surface extends past :meth:`pushing_point` along the horizontal unit
+        ``direction``: the disc pad's extent for the arm (``tcp[3:]`` its orientation quaternion), 0 for
+        the flat base front."""
+        if not self.uses_arm:
+            return 0.0
+        return pad_extent(self.geometry, tuple(tcp[3:7]), direction)
 
     def restrict(self, mode: ContactMode) -> ContactMode:
         """The mode this pusher uses for ``mode``: itself with L/C/R, else the centre anchor of its face."""
@@ -96,6 +118,15 @@ class Pusher:
 
 
 LCR = Pusher("lcr")
+
+
+def pad_extent(geometry: RobotGeometry, quat: tuple[float, ...], direction: Sequence[float]) -> float:
+    """How far the disc pad extends from its centre along the horizontal ``direction`` (it is tilted by
+    the wrist: at the nominal pushing point its rim, not its face, leads)."""
+    x, y, z, w = quat
+    axis = (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))    # pad axis = tip x
+    c = abs(axis[0] * direction[0] + axis[1] * direction[1])
+    return geometry.pad_thickness / 2.0 * c + geometry.pad_radius * math.sqrt(max(0.0, 1.0 - c * c))
 
 
 def pusher_capability(kind: str | Pusher | None, geometry: RobotGeometry | None = None) -> Pusher:

@@ -13,33 +13,21 @@ from __future__ import annotations
 
 from namo_bt.skills.common import PhaseGoal, RobotSkill
 from namo_bt.skills.link import Observation
-from namo_bt.skills.push_executor import ApproachPhase, PushPhase, first_mode, switch_alternatives
+from namo_bt.skills.push_geometry import first_mode, push_target, switch_alternatives
+from namo_bt.skills.push_phases import ApproachPhase
 
 from namo_bt.contact import ContactMode
-
-
-def object_path(relocation) -> list:
-    """The object poses to push through: the planned push path after its start (or just the target)."""
-    path = list(getattr(relocation, "push_path", []) or [])[1:]
-    return path or [relocation.target]
-
-
-def planned_modes(relocation) -> list[ContactMode]:
-    """The planner's mode for each pose of :func:`object_path` (empty when it has none or they disagree)."""
-    modes = list(getattr(relocation, "modes", []) or [])
-    path = list(getattr(relocation, "push_path", []) or [])[1:]
-    return modes if path and len(modes) == len(path) else []
+from namo_bt.segments import object_path, planned_modes
 
 
 def planned_or_online_mode(skill: RobotSkill, relocation, obs: Observation) -> ContactMode:
-    ctx = skill.context(relocation.obstacle)
+    """The relocation's first planned mode (for the configured pusher), else the online first mode."""
+    task = skill.context(relocation.obstacle).task
     modes = list(getattr(relocation, "modes", []) or [])
     if modes:
-        mode = modes[0]
-        return mode if ctx.task.config.contact == "lcr" else ContactMode(mode.face, "C")
-    box = ctx.task.box_pose(obs)
-    path = object_path(relocation)
-    return first_mode(ctx.task, box, PushPhase(ctx.task, path, ContactMode("back", "C")).target(box))
+        return task.pusher.restrict(modes[0])
+    box = task.box_pose(obs)
+    return first_mode(task, box, push_target(task, object_path(relocation), box))
 
 
 class ApproachSkill(RobotSkill):
@@ -53,7 +41,7 @@ class ApproachSkill(RobotSkill):
         ctx.mode = planned_or_online_mode(self, relocation, obs)
         tol = float(self.ports.get("position_tolerance_m", 0.05) or 0.05)
         box = ctx.task.box_pose(obs)
-        toward = PushPhase(ctx.task, object_path(relocation), ctx.mode).target(box)
+        toward = push_target(ctx.task, object_path(relocation), box)
         alternatives = switch_alternatives(ctx.task, box, toward, ctx.mode, None,
                                            other_faces=not planned_modes(relocation))
         return ApproachPhase(ctx.task, ctx.mode, position_tolerance=tol, alternatives=alternatives)

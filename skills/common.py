@@ -1,10 +1,10 @@
 """Shared machinery of the real robot skill leaves: the per-tick goal, the pushing context, the controller.
 
-A skill leaf's goal is a :class:`PhaseGoal`: it holds one phase of :mod:`namo_bt.skills.push_executor`
-(or a path follower) and, on each ``poll``, feeds the newest observation to it and sends the command it
+A skill leaf's goal is a :class:`PhaseGoal`: it holds one phase of the pushing modules
+(:mod:`namo_bt.skills.push_phases`, :mod:`namo_bt.skills.push_phase`) or a path follower and, on each ``poll``, feeds the newest observation to it and sends the command it
 returns for one control period (a lock-step ``step`` or a real-time command), so ``update()`` never
 blocks. The leaves of one relocation (Approach, MakeContact, PushWithSwitching, SwitchContact, Retreat)
-share a :class:`~namo_bt.skills.push_executor.PushTask` kept on the robot link, so the controller state
+share a :class:`~namo_bt.skills.push_task.PushTask` kept on the robot link, so the controller state
 and the switch count carry over from leaf to leaf.
 
 Set-up: ``tree.setup(robot=BackendLink(client, scene), controller="analytic"|"learned",
@@ -20,7 +20,8 @@ from typing import Any, Protocol
 import py_trees
 from namo_bt.skills.base import SkillBehaviour
 from namo_bt.skills.link import Observation
-from namo_bt.skills.push_executor import FAILURE, RUNNING, SUCCESS, PhaseTick, PushConfig, PushTask
+from namo_bt.skills.push_config import PushConfig
+from namo_bt.skills.push_task import PhaseTick, PushTask
 from py_trees.common import Status
 
 from namo_bt.bt import keys as K
@@ -30,8 +31,6 @@ from namo_bt.control.interface import WholeBodyController
 from namo_bt.scene import Scene
 from namo_bt.transport.client import BackendError
 from namo_bt.transport.messages import Command
-
-_STATUS = {RUNNING: Status.RUNNING, SUCCESS: Status.SUCCESS, FAILURE: Status.FAILURE}
 
 
 class Phase(Protocol):
@@ -113,6 +112,9 @@ class RobotSkill(SkillBehaviour):
     def on_success(self, goal: PhaseGoal) -> None:
         """Write output ports (subclasses)."""
 
+    def on_running(self, goal: PhaseGoal) -> None:
+        """Called after every RUNNING tick (subclasses: e.g. publish a mode changed on the way)."""
+
     def start_goal(self) -> PhaseGoal:
         return PhaseGoal(self.name, self.make_phase(self.observation()))
 
@@ -122,10 +124,11 @@ class RobotSkill(SkillBehaviour):
         obs = self.observation()
         out = goal.phase.tick(obs)
         goal.last = out
-        command = out.command if out.status == RUNNING else Command(0.0, 0.0, out.command.arm)
+        command = out.command if out.status == Status.RUNNING else Command(0.0, 0.0, out.command.arm)
         self.robot.exchange(command)  # type: ignore[union-attr]
         self.feedback_message = out.reason
-        status = _STATUS[out.status]
-        if status == Status.SUCCESS:
+        if out.status == Status.SUCCESS:
             self.on_success(goal)
-        return status
+        elif out.status == Status.RUNNING:
+            self.on_running(goal)
+        return out.status

@@ -9,7 +9,8 @@ from __future__ import annotations
 from namo_bt.skills.approach import planned_or_online_mode
 from namo_bt.skills.common import PhaseGoal, RobotSkill
 from namo_bt.skills.link import Observation
-from namo_bt.skills.push_executor import ContactPhase, PusherTracker
+from namo_bt.skills.push_phases import ContactPhase
+from namo_bt.skills.push_tracker import PusherTracker
 
 
 class MakeContactSkill(RobotSkill):

@@ -17,7 +17,9 @@ from concurrent.futures import Future
 from namo_bt.skills.common import RobotSkill, blackboard_scene
 from namo_bt.skills.drive import FollowParams, PathFollower
 from namo_bt.skills.link import Observation, observed_scene
-from namo_bt.skills.push_executor import _PLANNER_POOL, FAILURE, SUCCESS, PhaseTick, stow_command
+from namo_bt.skills.push_phases import PLANNER_POOL
+from namo_bt.skills.push_task import PhaseTick, stow_command
+from py_trees.common import Status
 
 from namo_bt.geometry import Pose2
 from namo_bt.planning.grid import OccupancyGrid
@@ -64,23 +66,23 @@ class NavigatePhase:
     def tick(self, obs: Observation) -> PhaseTick:
         if self.follower is None:
             if self._future is None:
-                self._future = _PLANNER_POOL.submit(self._plan, observed_scene(self.scene, obs), obs.base)
+                self._future = PLANNER_POOL.submit(self._plan, observed_scene(self.scene, obs), obs.base)
             if not self._future.done():
                 return PhaseTick(stow_command())
             path = self._future.result()
             if not path:
-                return PhaseTick(stow_command(), FAILURE, "no path to the navigation goal")
+                return PhaseTick(stow_command(), Status.FAILURE, "no path to the navigation goal")
             self.follower = PathFollower(path, self.params, self.scene.robot.geometry)
         step = self.follower.command(obs.base)
         if step.done:
-            return PhaseTick(stow_command(), SUCCESS, "at the goal")
+            return PhaseTick(stow_command(), Status.SUCCESS, "at the goal")
         if self.follower.stalled(obs.time, obs.base):
-            return PhaseTick(stow_command(), FAILURE, "navigation stalled (blocked?)")
+            return PhaseTick(stow_command(), Status.FAILURE, "navigation stalled (blocked?)")
         if self._best_time is None or step.distance_to_end < self._best - self.PROGRESS_M:
             self._best, self._best_time = min(self._best, step.distance_to_end), obs.time
         elif obs.time - self._best_time > self.PROGRESS_TIME_S:
             # moving but getting nowhere (e.g. shuffling against a box): fail so that the tree replans
-            return PhaseTick(stow_command(), FAILURE,
+            return PhaseTick(stow_command(), Status.FAILURE,
                              f"navigation made no progress for {self.PROGRESS_TIME_S:.0f} s "
                              f"({step.distance_to_end:.2f} m from the goal)")
         return PhaseTick(stow_command(step.left, step.right))

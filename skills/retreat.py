@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from namo_bt.skills.common import PhaseGoal, RobotSkill
 from namo_bt.skills.link import Observation
-from namo_bt.skills.push_executor import RetreatPhase
+from namo_bt.skills.push_phases import RetreatPhase
 
 
 class RetreatSkill(RobotSkill):

@@ -81,6 +81,10 @@ def _first_mode(ports: PortBinding) -> Any:
 
 
 def _last_mode(ports: PortBinding) -> Any:
+    """The mode the pusher ends on: the segment's planned one, else the relocation's last."""
+    segment = ports.get("segment") if "segment" in ports.values else None
+    if getattr(segment, "mode", None) is not None:
+        return segment.mode
     modes = getattr(ports.get("relocation"), "modes", None) or [None]
     return modes[-1]
 

@@ -12,15 +12,8 @@ import math
 
 import pytest
 from namo_bt.skills.link import BackendLink
-from namo_bt.skills.push_executor import (
-    RUNNING,
-    SUCCESS,
-    PushConfig,
-    PushExecutor,
-    PushPhase,
-    PushTask,
-    stow_command,
-)
+from namo_bt.skills.push_executor import PushConfig, PushExecutor, PushTask, stow_command
+from py_trees.common import Status
 
 from namo_bt.contact import ContactMode
 from namo_bt.control.factory import make_controller
@@ -62,17 +55,16 @@ class Run:
         self.touched_while_repositioning = False
         obs = self.link.exchange(stow_command())
         self.start_box = obs.boxes["b"]
-        while self.executor.status == RUNNING and obs.time < timeout:
+        while self.executor.status == Status.RUNNING and obs.time < timeout:
             obs = self.link.exchange(self.executor.tick(obs))
-            phase = self.executor.phase
-            if isinstance(phase, PushPhase) and phase.switch is not None and phase.switch.stage == "reposition":
+            if self.executor.repositioning:
                 self.touched_while_repositioning |= "b" in obs.state.contacts
         self.box = obs.boxes["b"]
         self.time = obs.time
 
     @property
     def ok(self) -> bool:
-        return self.executor.status == SUCCESS
+        return self.executor.status == Status.SUCCESS
 
     def error_to(self, target: Pose2) -> tuple[float, float]:
         return self.box.distance_to(target), abs(math.degrees(wrap_angle(target.yaw - self.box.yaw)))
@@ -156,7 +148,8 @@ def test_planned_corner_switches_face_only_where_the_plan_does(client):
     dist, yaw_err = run.error_to(path[-1])
     assert dist <= 0.08 and yaw_err <= 8.0, run
     assert run.task.switches == 1, run                                   # exactly the planned back -> right
-    assert any("(reached): back/C -> right/C" in line for line in run.task.log), run.task.log
+    assert any("segment 1/2 reached" in line for line in run.task.log), run.task.log
+    assert any("segment 2/2: back/C -> right/C" in line for line in run.task.log), run.task.log
     assert not run.touched_while_repositioning, "the robot touched the box while driving around it"
 
 

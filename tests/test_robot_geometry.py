@@ -275,7 +275,7 @@ def test_the_body_pusher_tracks_the_small_robots_front():
     base = push_executor.pre_contact_pose(task, box.pose, mode, 0.0)
     assert np.allclose(push_executor.base_front(task, base), anchor_world(box.pose, box.size, mode))
     tracker = push_executor.PusherTracker(task)
-    assert tracker.body.params.tcp_forward == pytest.approx(0.2)
-    assert tracker.body.params.track_width == pytest.approx(0.25)
+    assert tracker.base_law.params.tcp_forward == pytest.approx(0.2)
+    assert tracker.base_law.params.track_width == pytest.approx(0.25)
     with pytest.raises(PusherUnavailable):
         _ = push_executor.PushTask(scene, BOX, None, push_executor.PushConfig(contact="lcr")).pusher

@@ -7,7 +7,7 @@ import time
 
 from namo_bt.skills.link import Observation
 from namo_bt.skills.navigate import NavigatePhase
-from namo_bt.skills.push_executor import FAILURE, RUNNING
+from py_trees.common import Status
 
 from namo_bt.geometry import Pose2
 from namo_bt.robot_model import ARM_STOW
@@ -33,7 +33,7 @@ def test_navigation_that_moves_but_makes_no_progress_fails_after_the_progress_wi
     start = Pose2(1.5, 3.0, 0.0)
     deadline = time.monotonic() + 20.0
     while phase.follower is None and time.monotonic() < deadline:      # planning runs in a worker thread
-        assert phase.tick(observation(start, 0.0)).status == RUNNING
+        assert phase.tick(observation(start, 0.0)).status == Status.RUNNING
         time.sleep(0.01)
     assert phase.follower is not None
     # the base shuffles back and forth by 5 cm (never "stalled": it keeps moving), never closer to the goal
@@ -41,7 +41,7 @@ def test_navigation_that_moves_but_makes_no_progress_fails_after_the_progress_wi
     while t < 2.0 * NavigatePhase.PROGRESS_TIME_S:
         t += 0.5
         out = phase.tick(observation(Pose2(1.5 - 0.05 * (int(t * 2) % 2), 3.0, 0.0), t))
-        if out.status != RUNNING:
+        if out.status != Status.RUNNING:
             break
-    assert out is not None and out.status == FAILURE and "no progress" in out.reason, out
+    assert out is not None and out.status == Status.FAILURE and "no progress" in out.reason, out
     assert NavigatePhase.PROGRESS_TIME_S <= t <= NavigatePhase.PROGRESS_TIME_S + 2.0

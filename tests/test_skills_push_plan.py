@@ -10,22 +10,19 @@ from __future__ import annotations
 import math
 
 from namo_bt.skills.link import Observation
-from namo_bt.skills.push_executor import (
-    FAILURE,
-    ApproachPhase,
-    PushConfig,
-    PushPhase,
-    PushTask,
-    face_segments,
-    path_deviation,
-    switch_alternatives,
-)
+from namo_bt.skills.push_config import PushConfig
+from namo_bt.skills.push_geometry import path_deviation, switch_alternatives
+from namo_bt.skills.push_phase import PushPhase
+from namo_bt.skills.push_phases import ApproachPhase
+from namo_bt.skills.push_task import PushTask
+from py_trees.common import Status
 
 from namo_bt.contact import ContactMode
 from namo_bt.control.factory import make_controller
 from namo_bt.geometry import Pose2
 from namo_bt.robot_model import ARM_STOW
 from namo_bt.scene import scene_from_dict
+from namo_bt.segments import face_segments, online_segment
 from namo_bt.transport.messages import RobotState
 
 SCENE = {
@@ -57,6 +54,7 @@ def test_face_segments_group_steps_by_face_and_keep_the_first_planned_mode():
     assert [(s.face, str(s.mode), len(s.poses)) for s in segs] == [("back", "back/C", 2), ("right", "right/L", 3),
                                                                   ("back", "back/C", 1)]
     assert segs[1].poses[-1] == path[4]
+    assert [(s.index, s.count, s.final) for s in segs] == [(0, 3, False), (1, 3, False), (2, 3, True)]
     assert face_segments(path, modes[:-1]) == []                 # modes that do not match the path: no plan
 
 
@@ -82,18 +80,18 @@ def test_path_deviation_is_the_distance_to_the_polyline():
 def test_a_box_far_off_its_planned_path_fails_the_push_for_a_replan():
     path = [Pose2(3.0 + 0.2 * k, 3.0, 0.0) for k in range(1, 6)]
     modes = [ContactMode("back", "C")] * 5
-    phase = PushPhase(task(), path, ContactMode("back", "C"), modes=modes)
+    phase = PushPhase(task(), face_segments(path, modes)[0], ContactMode("back", "C"))
     out = phase.tick(observation(Pose2(2.0, 3.0, 0.0), Pose2(3.0, 3.0, 0.0)))
-    assert out.status != FAILURE
+    assert out.status != Status.FAILURE
     out = phase.tick(observation(Pose2(2.0, 3.5, 0.0), Pose2(3.4, 3.45, 0.0), t=0.5))
-    assert out.status == FAILURE and "left the planned push path" in out.reason
+    assert out.status == Status.FAILURE and "left the planned push path" in out.reason
 
 
 def test_a_planned_segment_never_changes_face_online():
     # the target lies to the box's left (+y) and behind it: online, Eq. 12 would leave the back face at once
     path = [Pose2(2.9, 3.5, 0.0)]
-    online = PushPhase(task(), path, ContactMode("back", "C"))
-    planned = PushPhase(task(), path, ContactMode("back", "C"), modes=[ContactMode("back", "C")])
+    online = PushPhase(task(), online_segment(path), ContactMode("back", "C"))
+    planned = PushPhase(task(), face_segments(path, [ContactMode("back", "C")])[0], ContactMode("back", "C"))
     obs = observation(Pose2(2.0, 3.0, 0.0), Pose2(3.0, 3.0, 0.0))
     online.tick(obs)
     planned.tick(obs)
@@ -112,7 +110,7 @@ def test_approach_falls_back_to_another_anchor_when_the_chosen_pre_contact_pose_
     start, box = Pose2(1.0, 4.5, 0.0), Pose2(3.0, 3.0, 0.0)
     for k in range(3):
         out = phase.tick(observation(start, box, t=0.02 * k))
-        assert out.status == "RUNNING", out
+        assert out.status == Status.RUNNING, out
     assert any("approach back/R: no path" in line for line in t.log), t.log
     assert any("approach back/C: no path" in line for line in t.log), t.log
     assert phase.mode == ContactMode("back", "L") and phase.follower is not None

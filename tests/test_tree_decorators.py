@@ -18,8 +18,8 @@ MODEL = b"""<TreeNodesModel>
 </TreeNodesModel>"""
 
 
-def run_xml(body: str, script: dict, max_ticks: int = 50, bb: dict | None = None):
-    xml = b'<root BTCPP_format="4"><BehaviorTree ID="T">' + body.encode() + b"</BehaviorTree>" + MODEL + b"</root>"
+def run_xml(body: str, script: dict, max_ticks: int = 50, bb: dict | None = None, model: bytes = MODEL):
+    xml = b'<root BTCPP_format="4"><BehaviorTree ID="T">' + body.encode() + b"</BehaviorTree>" + model + b"</root>"
     tree = load_tree_bytes(xml, "t.xml", substitution=ALL_SKILLS_SCRIPTED)
     clock = ManualClock()
     ex = Executive(tree, robot=RecordingRobot(), script=LeafScript(script), clock=clock, sleep=clock.sleep,
@@ -110,3 +110,62 @@ def test_for_each_relocation_iterates_in_order():
     out, visited, _ = run_xml(body, {"Do": ["S", "F"]}, bb={"relocations": ["a", "b", "c"]})
     assert out.status == "FAILURE" and visited == ["Do", "Do"]
     assert py_trees.blackboard.Blackboard.get("relocation_index") == 1
+
+
+SEGMENT_MODEL = b"""
+  <Action ID="SwitchContact"><input_port name="relocation"/><input_port name="segment"/>
+    <inout_port name="contact_mode"/></Action>
+  <Action ID="PushWithSwitching"><input_port name="relocation"/><input_port name="segment"/>
+    <inout_port name="contact_mode"/><input_port name="position_tolerance_m"/><input_port name="yaw_tolerance_deg"/>
+  </Action>
+  <Condition ID="IsOnSegmentFace"><input_port name="segment"/><input_port name="contact_mode"/></Condition>
+  <Decorator ID="ForEachSegment"><input_port name="relocation"/><output_port name="segment"/>
+    <output_port name="index"/></Decorator>
+</TreeNodesModel>"""
+
+SEGMENTS = """<ForEachSegment><Sequence>
+  <Fallback><IsOnSegmentFace name="OnFace"/><SwitchContact name="Switch"/></Fallback>
+  <PushWithSwitching name="Push"/>
+</Sequence></ForEachSegment>"""
+
+
+def run_segments(relocation, script: dict | None = None, contact_mode=None):
+    return run_xml(SEGMENTS, script or {}, bb={"relocation": relocation, "contact_mode": contact_mode},
+                   model=MODEL.replace(b"</TreeNodesModel>", SEGMENT_MODEL))
+
+
+def test_for_each_segment_switches_contact_between_planned_face_segments():
+    from types import SimpleNamespace
+
+    from namo_bt.contact import ContactMode
+    from namo_bt.geometry import Pose2
+
+    back, right = ContactMode("back", "C"), ContactMode("right", "L")
+    path = [Pose2(0.2 * k, 0.0, 0.0) for k in range(6)]
+    reloc = SimpleNamespace(push_path=path, target=path[-1], modes=[back, back, right, right, back])
+    out, visited, _ = run_segments(reloc, contact_mode=back)
+    assert out.status == "SUCCESS"
+    # three face segments: no switch before the first (the pusher is on its face), one before each other
+    assert visited == ["OnFace", "Push", "OnFace", "Switch", "Push", "OnFace", "Switch", "Push"]
+    segment = py_trees.blackboard.Blackboard.get("segment")
+    assert (segment.index, segment.count, segment.mode) == (2, 3, back)
+    assert py_trees.blackboard.Blackboard.get("segment_index") == 2
+    # a failed switch fails the relocation before its segment is pushed
+    out, visited, _ = run_segments(reloc, {"Switch": ["F"]}, contact_mode=back)
+    assert out.status == "FAILURE" and visited == ["OnFace", "Push", "OnFace", "Switch"]
+
+
+def test_for_each_segment_without_planned_modes_is_one_online_segment():
+    from types import SimpleNamespace
+
+    from namo_bt.contact import ContactMode
+    from namo_bt.geometry import Pose2
+
+    reloc = SimpleNamespace(push_path=[], target=Pose2(1.0, 0.0, 0.0), modes=[])
+    out, visited, _ = run_segments(reloc, contact_mode=ContactMode("left", "C"))
+    assert out.status == "SUCCESS" and visited == ["OnFace", "Push"]
+    segment = py_trees.blackboard.Blackboard.get("segment")
+    assert segment.mode is None and segment.poses == [Pose2(1.0, 0.0, 0.0)] and segment.final
+    # without contact an online segment is not "on its face": the switch runs
+    out, visited, _ = run_segments(reloc, contact_mode=None)
+    assert visited == ["OnFace", "Switch", "Push"]

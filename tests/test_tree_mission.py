@@ -10,7 +10,11 @@ from namo_bt.bt.service import ScriptedPlanningService
 from namo_bt.bt.substitution import Rule, Substitution
 
 PLAN_NAMO = ["ObserveWorld", "DecideDetourOrInteract", "IsNavigationOnly", "InferBlockers", "PlanRelocation"]
-RELOCATE = ["Approach", "MakeContact", "Push", "Retreat"]
+#: a relocation of two face segments (tree_helpers.relocation): push the first, switch contact, push the
+#: second; ForEachSegment moves to the next segment on the next tick, so the monitor re-checks in between
+FIRST_SEGMENT = ["Approach", "MakeContact", "OnSegmentFace", "Push"]
+SECOND_SEGMENT = ["OnSegmentFace", "SwitchContact", "Push", "Retreat"]
+RELOCATE = FIRST_SEGMENT + ["WorldConsistent"] + SECOND_SEGMENT
 
 
 def namo_service(*plans, llm=()) -> ScriptedPlanningService:
@@ -41,9 +45,10 @@ def test_two_relocations_in_order_with_running_push():
     out = m.run()
     assert out.status == "SUCCESS", out.reason
     assert m.visited == (
-        PLAN_NAMO + ["WorldConsistent", "ExecuteNavigationOnly", "Approach", "MakeContact", "Push",
-                     "WorldConsistent", "Retreat",          # push RUNNING one tick: the monitor re-checks
-                     "WorldConsistent", "Approach", "MakeContact", "Push", "Retreat", "NavigateToGoal"]
+        PLAN_NAMO + ["WorldConsistent", "ExecuteNavigationOnly", *FIRST_SEGMENT,
+                     "WorldConsistent",                      # push RUNNING one tick: the monitor re-checks
+                     "WorldConsistent", *SECOND_SEGMENT]
+        + ["WorldConsistent"] + RELOCATE + ["NavigateToGoal"]
     )
     assert py_trees.blackboard.Blackboard.get("relocation").obstacle == "o2"
     assert py_trees.blackboard.Blackboard.get("relocation_index") == 1
@@ -53,8 +58,7 @@ def test_failed_push_triggers_replan_from_observed_world():
     m = mission(namo_service([relocation("o1")], [relocation("o1")]), script={"Push": ["RF", "S"]})
     out = m.run()
     assert out.status == "SUCCESS", out.reason
-    first = PLAN_NAMO + ["WorldConsistent", "ExecuteNavigationOnly", "Approach", "MakeContact", "Push",
-                         "WorldConsistent"]
+    first = PLAN_NAMO + ["WorldConsistent", "ExecuteNavigationOnly", *FIRST_SEGMENT, "WorldConsistent"]
     second = PLAN_NAMO + ["WorldConsistent", "ExecuteNavigationOnly"] + RELOCATE + ["NavigateToGoal"]
     assert m.visited == first + second
     assert py_trees.blackboard.Blackboard.get("replans") == 1
@@ -102,7 +106,7 @@ def test_preemption_mid_push_cancels_goal_and_stops_robot():
     m = mission(namo_service([relocation("o1")]), script={"Push": ["R" * 50]}, hooks=[preempt_during_push])
     out = m.run()
     assert out.status == "PREEMPTED" and out.reason == "operator stop"
-    assert m.visited == PLAN_NAMO + ["WorldConsistent", "ExecuteNavigationOnly", "Approach", "MakeContact", "Push",
+    assert m.visited == PLAN_NAMO + ["WorldConsistent", "ExecuteNavigationOnly", *FIRST_SEGMENT,
                                      "WorldConsistent", "WorldConsistent"]
     assert m.robot.calls == [("cancel_goal", "Push"), ("zero_velocity", "")]
     assert all(n.behaviour.status == py_trees.common.Status.INVALID for n in m.tree.nodes)
@@ -115,7 +119,7 @@ def test_world_deviation_halts_push_and_replans():
     out = m.run()
     assert out.status == "SUCCESS", out.reason
     assert m.visited == (
-        PLAN_NAMO + ["WorldConsistent", "ExecuteNavigationOnly", "Approach", "MakeContact", "Push",
+        PLAN_NAMO + ["WorldConsistent", "ExecuteNavigationOnly", *FIRST_SEGMENT,
                      "WorldConsistent", "WorldConsistent"]
         + PLAN_NAMO + ["WorldConsistent", "ExecuteNavigationOnly"] + RELOCATE + ["NavigateToGoal"]
     )

@@ -23,7 +23,8 @@ def test_tree_cli_prints_and_renders(tmp_path, capsys):
     assert main(["tree", "mission", "--svg", str(svg), "--png", str(png), "--keys"]) == 0
     out = capsys.readouterr().out
     assert out.splitlines()[0] == "ReplanGuard <RateLimitedReplan>"
-    assert "│       │   └── Push <PushWithSwitching>" in out
+    assert "│       │           └── Push <PushWithSwitching>" in out
+    assert "│       │       │       └── SwitchContact" in out    # a contact switch between face segments
     assert "relocation_index" in out  # --keys
     root = ET.parse(svg).getroot()
     texts = [t.text for t in root.iter("{http://www.w3.org/2000/svg}text")]
@@ -68,7 +69,11 @@ def test_snapshot_log_records_every_tick_and_replays(logged_run):
     assert [n["path"] for n in header["nodes"]] == [n.path for n in m.tree.nodes]
     assert [t["tick"] for t in ticks] == list(range(1, m.executive.ticks + 1))
     push = next(n.path for n in m.tree.nodes if n.name == "Push")
-    assert [t["status"].get(push) for t in ticks] == ["RUNNING", None, "SUCCESS"]
+    # two face segments: the first push runs two ticks, the second succeeds in one (SUCCESS again)
+    assert [t["status"].get(push) for t in ticks] == ["RUNNING", None, "SUCCESS", None]
+    switch = next(n.path for n in m.tree.nodes if n.name == "SwitchContact")
+    assert [t["status"].get(switch) for t in ticks] == ["INVALID", None, None, "SUCCESS"]   # the switch is a visit
+    assert [t["bb"].get("segment_index") for t in ticks] == [0, None, 1, None]
     assert ticks[0]["bb"]["strategy"] == "namo" and ticks[0]["bb"]["blockers"] == ["o1"]
     states = list(replay_states(header, ticks))
     assert states[1].status[push] == "RUNNING" and states[-1].root == "SUCCESS"
@@ -85,7 +90,7 @@ def test_replay_cli(logged_run, capsys, tmp_path):
     assert "tick 2  root RUNNING" in out and "* Push <PushWithSwitching>" in out
     assert 'stroke="#1565c0"' in (tmp_path / "t2.svg").read_text()  # the running push is drawn blue
     assert main(["replay", str(log), "--step"]) == 0
-    assert capsys.readouterr().out.count("blackboard:") == 3
+    assert capsys.readouterr().out.count("blackboard:") == 4
     assert main(["replay", str(log), "--at", "99"]) == 2
 
 
@@ -157,4 +162,4 @@ def test_generated_model_round_trips_into_the_mission_file(capsys):
     regenerated = re.sub(r"<TreeNodesModel>.*</TreeNodesModel>", model, text, flags=re.S)
     assert regenerated != text
     tree = load_tree_bytes(regenerated.encode(), "regenerated.xml")
-    assert len(tree.nodes) == 28
+    assert len(tree.nodes) == 34

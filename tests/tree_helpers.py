@@ -12,6 +12,8 @@ from namo_bt.bt.executive import Executive, Outcome
 from namo_bt.bt.loader import LoadedTree, load_tree
 from namo_bt.bt.service import ScriptedPlanningService
 from namo_bt.bt.substitution import Rule, Substitution
+from namo_bt.contact import ContactMode
+from namo_bt.geometry import Pose2
 
 
 @dataclass
@@ -28,7 +30,10 @@ class ManualClock:
 
 
 def relocation(obstacle: str) -> Any:
-    return SimpleNamespace(obstacle=obstacle, modes=[("back", "C"), ("left", "L")], push_path=[], approach_pose=None)
+    """A relocation planned in two face segments (back, then left): one contact switch between them."""
+    path = [Pose2(1.0, 1.0, 0.0), Pose2(1.5, 1.0, 0.0), Pose2(1.5, 0.5, 0.0)]
+    return SimpleNamespace(obstacle=obstacle, modes=[ContactMode("back", "C"), ContactMode("left", "L")],
+                           push_path=path, target=path[-1], approach_pose=None)
 
 
 #: every skill leaf scripted, whatever implementation is the registry default

@@ -42,20 +42,14 @@ from pathlib import Path
 
 from namo_bt.sim.physics import PHYSICS_PRESETS
 from namo_bt.skills.link import BackendLink
-from namo_bt.skills.push_executor import (
-    CONTACT_KINDS,
-    RUNNING,
-    SUCCESS,
-    PushConfig,
-    PushExecutor,
-    PushTask,
-    stow_command,
-)
+from namo_bt.skills.push_executor import PushConfig, PushExecutor, PushTask, stow_command
+from py_trees.common import Status
 
 from namo_bt.control.factory import CONTROLLERS, make_controller
 from namo_bt.control.interface import WholeBodyController
 from namo_bt.control.recorder import TrackingRecorder, TrackingStats
 from namo_bt.geometry import Pose2
+from namo_bt.pushers import PUSHERS
 from namo_bt.scene import scene_from_dict
 from namo_bt.transport.client import BackendError
 from namo_bt.transport.spawn import spawn_backend
@@ -218,11 +212,11 @@ def run_trial(client, scene_dict: dict, method: str, controller: ControllerSpec,
     executor = PushExecutor(task, [TARGET])
     obs = link.exchange(stow_command())
     t0 = obs.time
-    while executor.status == RUNNING and obs.time - t0 < TIMEOUT:
+    while executor.status == Status.RUNNING and obs.time - t0 < TIMEOUT:
         obs = link.exchange(executor.tick(obs))
     link.exchange(stow_command())
-    ok = executor.status == SUCCESS
-    reason = executor.reason if executor.status != RUNNING else "timeout"
+    ok = executor.status == Status.SUCCESS
+    reason = executor.reason if executor.status != Status.RUNNING else "timeout"
     return TrialOutcome(ok, obs.time - t0, task.switches, reason, recorder.summary())
 
 
@@ -427,14 +421,14 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.compare:
         method = args.methods.split(",")[0].strip()
-        if method not in CONTACT_KINDS:
-            print(f"bench_pushing: unknown method {method!r}; choose from {', '.join(CONTACT_KINDS)}", file=sys.stderr)
+        if method not in PUSHERS:
+            print(f"bench_pushing: unknown method {method!r}; choose from {', '.join(PUSHERS)}", file=sys.stderr)
             return 2
         return compare(args.compare, method, Path(args.out))
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    bad = [m for m in methods if m not in CONTACT_KINDS]
+    bad = [m for m in methods if m not in PUSHERS]
     if bad or not methods:
-        print(f"bench_pushing: unknown method(s) {', '.join(bad) or '(none)'}; choose from {', '.join(CONTACT_KINDS)}",
+        print(f"bench_pushing: unknown method(s) {', '.join(bad) or '(none)'}; choose from {', '.join(PUSHERS)}",
               file=sys.stderr)
         return 2
     if args.trials < 1:

@@ -56,6 +56,9 @@
   </BehaviorTree>
 
   <BehaviorTree ID="Relocate">
+    <!-- Push face segment by face segment: the planned segments of the relocation (or one online
+         segment). Between two segments the pusher is on the wrong face, so IsOnSegmentFace fails and
+         SwitchContact moves it to the next segment's planned mode; every switch is a node visit. -->
     <Sequence name="Relocate">
       <Timeout name="ApproachTimeout" msec="120000">
         <Approach name="Approach" relocation="{relocation}" position_tolerance_m="0.05"/>
@@ -63,10 +66,21 @@
       <RetryUntilSuccessful name="ContactRetry" num_attempts="2">
         <MakeContact name="MakeContact" relocation="{relocation}" contact_mode="{contact_mode}"/>
       </RetryUntilSuccessful>
-      <Timeout name="PushTimeout" msec="600000">
-        <PushWithSwitching name="Push" relocation="{relocation}" contact_mode="{contact_mode}"
-                           position_tolerance_m="0.05" yaw_tolerance_deg="5"/>
-      </Timeout>
+      <ForEachSegment name="ForEachSegment" relocation="{relocation}" segment="{segment}" index="{segment_index}">
+        <Sequence name="PushSegment">
+          <Fallback name="ContactOnSegmentFace">
+            <IsOnSegmentFace name="OnSegmentFace" segment="{segment}" contact_mode="{contact_mode}"/>
+            <Timeout name="SwitchTimeout" msec="120000">
+              <SwitchContact name="SwitchContact" relocation="{relocation}" segment="{segment}"
+                             contact_mode="{contact_mode}"/>
+            </Timeout>
+          </Fallback>
+          <Timeout name="PushTimeout" msec="600000">
+            <PushWithSwitching name="Push" relocation="{relocation}" segment="{segment}"
+                               contact_mode="{contact_mode}" position_tolerance_m="0.05" yaw_tolerance_deg="5"/>
+          </Timeout>
+        </Sequence>
+      </ForEachSegment>
       <Retreat name="Retreat" relocation="{relocation}" distance_m="0.4" contact_mode="{contact_mode}"/>
     </Sequence>
   </BehaviorTree>
@@ -133,10 +147,20 @@
     </Action>
     <Action ID="PushWithSwitching">
       <input_port name="relocation" type="Relocation"/>
+      <input_port name="segment" type="FaceSegment"/>
       <inout_port name="contact_mode" type="ContactMode"/>
       <input_port name="position_tolerance_m" type="float" default="0.05"/>
       <input_port name="yaw_tolerance_deg" type="float" default="5.0"/>
     </Action>
+    <Action ID="SwitchContact">
+      <input_port name="relocation" type="Relocation"/>
+      <input_port name="segment" type="FaceSegment"/>
+      <inout_port name="contact_mode" type="ContactMode"/>
+    </Action>
+    <Condition ID="IsOnSegmentFace">
+      <input_port name="segment" type="FaceSegment"/>
+      <input_port name="contact_mode" type="ContactMode"/>
+    </Condition>
     <Action ID="Retreat">
       <input_port name="relocation" type="Relocation"/>
       <input_port name="distance_m" type="float" default="0.4"/>
@@ -150,6 +174,11 @@
     <Decorator ID="ForEachRelocation">
       <input_port name="relocations" type="list[Relocation]"/>
       <output_port name="relocation" type="Relocation"/>
+      <output_port name="index" type="int"/>
+    </Decorator>
+    <Decorator ID="ForEachSegment">
+      <input_port name="relocation" type="Relocation"/>
+      <output_port name="segment" type="FaceSegment"/>
       <output_port name="index" type="int"/>
     </Decorator>
   </TreeNodesModel>

@@ -17,6 +17,8 @@ def _ref(key: str) -> str:
 
 
 RELOCATION_IN = in_port("relocation", "Relocation", _ref(K.RELOCATION), "the relocation being executed")
+SEGMENT_IN = in_port("segment", "FaceSegment", _ref(K.SEGMENT),
+                     "the face segment (unset: the whole relocation, or the next planned face)")
 
 SKILL_TYPES: tuple[NodeType, ...] = (
     NodeType("ObserveWorld", ACTION, (
@@ -38,14 +40,16 @@ SKILL_TYPES: tuple[NodeType, ...] = (
     ), "bring the pusher pad onto relocation.modes[0]; SUCCESS on contact", "skill"),
     NodeType("PushWithSwitching", ACTION, (
         RELOCATION_IN,
+        SEGMENT_IN,
         inout_port("contact_mode", "ContactMode", _ref(K.CONTACT_MODE), "current contact mode"),
         in_port("position_tolerance_m", "float", 0.05, "object target position tolerance", minimum=0),
         in_port("yaw_tolerance_deg", "float", 5.0, "object target yaw tolerance", minimum=0),
-    ), "push the object along relocation.push_path, switching contact at mode changes", "skill"),
+    ), "push the object through the face segment (online mode selection on the last one)", "skill"),
     NodeType("SwitchContact", ACTION, (
         RELOCATION_IN,
+        SEGMENT_IN,
         inout_port("contact_mode", "ContactMode", _ref(K.CONTACT_MODE), "mode to leave / mode reached"),
-    ), "disengage, reposition and re-contact on the next planned mode", "skill"),
+    ), "disengage, reposition and re-contact on the segment's planned mode", "skill"),
     NodeType("Retreat", ACTION, (
         RELOCATION_IN,
         in_port("distance_m", "float", 0.4, "how far to back off from the object", minimum=0),

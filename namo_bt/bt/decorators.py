@@ -5,7 +5,8 @@ not re-ticked), ``ReactiveSequence`` / ``ReactiveFallback`` (no memory: every ti
 child, halting a running later child when an earlier one changes outcome), ``Parallel``
 (``success_count`` / ``failure_count`` thresholds, -1 = all children), ``IfThenElse``.
 Decorators: ``Timeout``, ``RetryUntilSuccessful`` (alias ``Retry``), ``RateLimitedReplan``, ``Inverter``, ``ForceSuccess``,
-``ForceFailure``, ``ForEachRelocation``. Leaves: ``AlwaysSuccess``, ``AlwaysFailure``.
+``ForceFailure``, ``ForEachRelocation``, ``ForEachSegment``. Leaves: ``AlwaysSuccess``, ``AlwaysFailure``,
+``IsOnSegmentFace``.
 Time is read from the ``clock`` passed to ``tree.setup(clock=...)`` (default :func:`time.monotonic`).
 """
 
@@ -19,7 +20,8 @@ import py_trees
 from py_trees.common import Status
 
 from namo_bt.bt.ports import PortBinding, in_port, out_port
-from namo_bt.bt.registry import ACTION, CONTROL, DECORATOR, NodeType, Registry
+from namo_bt.bt.registry import ACTION, CONDITION, CONTROL, DECORATOR, NodeType, Registry
+from namo_bt.segments import relocation_segments
 
 Behaviour = py_trees.behaviour.Behaviour
 
@@ -237,14 +239,16 @@ class ForceFailure(py_trees.decorators.Decorator):
         return Status.RUNNING if self.decorated.status == Status.RUNNING else Status.FAILURE
 
 
-class ForEachRelocation(py_trees.decorators.Decorator):
-    """Run the child once per planned relocation, in order.
+class ForEach(py_trees.decorators.Decorator):
+    """Run the child once per item of a list, in order (subclasses say where the list comes from).
 
-    Blackboard: reads ``relocations`` (list, execution order); writes ``relocation`` (the current
-    item) and ``relocation_index`` before the child is ticked for it. SUCCESS after the child succeeded
-    for every item (immediately for an empty list); FAILURE as soon as the child fails for one item;
-    RUNNING otherwise.
+    Writes the current item to the ``item_port`` output and its position to ``index`` before the child
+    is ticked for it. SUCCESS after the child succeeded for every item (immediately for an empty list);
+    FAILURE as soon as the child fails for one item; RUNNING otherwise.
     """
+
+    item_port = "item"
+    noun = "item"
 
     def __init__(self, name: str, child: Behaviour, ports: PortBinding):
         super().__init__(name, child)
@@ -252,12 +256,16 @@ class ForEachRelocation(py_trees.decorators.Decorator):
         self.items: list = []
         self.index = 0
 
+    def read_items(self) -> list:
+        raise NotImplementedError
+
     def _publish(self) -> None:
-        self.ports.set("relocation", self.items[self.index])
+        self.ports.set(self.item_port, self.items[self.index])
         self.ports.set("index", self.index)
+        self.feedback_message = f"{self.noun} {self.index + 1}/{len(self.items)}"
 
     def initialise(self) -> None:
-        self.items = list(self.ports.get("relocations") or [])
+        self.items = self.read_items()
         self.index = 0
         if self.items:
             self._publish()
@@ -266,10 +274,14 @@ class ForEachRelocation(py_trees.decorators.Decorator):
         if self.status != Status.RUNNING:
             self.initialise()
             if not self.items:
-                self.feedback_message = "no relocations"
+                self.feedback_message = f"no {self.noun}s"
                 self.stop(Status.SUCCESS)
                 yield self
                 return
+        elif self.decorated.status == Status.SUCCESS:
+            # the child finished the previous item last tick (its statuses stayed visible to the tree log
+            # and replay until now): reset it for the next item
+            self.decorated.stop(Status.INVALID)
         yield from self.decorated.tick()
         new = self.update()
         if new != Status.RUNNING:
@@ -279,15 +291,70 @@ class ForEachRelocation(py_trees.decorators.Decorator):
 
     def update(self) -> Status:
         status = self.decorated.status
+        if status == Status.FAILURE:
+            self.feedback_message = ""      # the failed child's reason is the one to report
         if status != Status.SUCCESS:
             return status
         self.index += 1
         if self.index >= len(self.items):
             return Status.SUCCESS
-        self.decorated.stop(Status.INVALID)
         self._publish()
-        self.feedback_message = f"relocation {self.index + 1}/{len(self.items)}"
         return Status.RUNNING
+
+
+class ForEachRelocation(ForEach):
+    """Run the child once per planned relocation, in order.
+
+    Blackboard: reads ``relocations`` (list, execution order); writes ``relocation`` (the current
+    item) and ``relocation_index`` before the child is ticked for it. SUCCESS after the child succeeded
+    for every item (immediately for an empty list); FAILURE as soon as the child fails for one item;
+    RUNNING otherwise.
+    """
+
+    item_port = "relocation"
+    noun = "relocation"
+
+    def read_items(self) -> list:
+        return list(self.ports.get("relocations") or [])
+
+
+class ForEachSegment(ForEach):
+    """Run the child once per face segment of the current relocation, in order
+    (:func:`namo_bt.segments.relocation_segments`: the planned segments, or one online segment).
+
+    Blackboard: reads ``relocation``; writes ``segment`` (a :class:`~namo_bt.segments.FaceSegment`) and
+    ``segment_index`` before the child is ticked for it. SUCCESS after the child succeeded for every
+    segment; FAILURE as soon as it fails for one; RUNNING otherwise. The child typically switches contact
+    onto the segment's face when the pusher is on another one, then pushes the segment.
+    """
+
+    item_port = "segment"
+    noun = "segment"
+
+    def read_items(self) -> list:
+        relocation = self.ports.get("relocation")
+        return [] if relocation is None else relocation_segments(relocation)
+
+
+class IsOnSegmentFace(Behaviour):
+    """Condition: SUCCESS when the pusher's ``contact_mode`` is on the ``segment``'s face (for an online
+    segment: when there is any contact), else FAILURE (a contact switch is due)."""
+
+    def __init__(self, name: str, ports: PortBinding):
+        super().__init__(name)
+        self.ports = ports
+
+    def update(self) -> Status:
+        segment, mode = self.ports.get("segment"), self.ports.get("contact_mode")
+        if mode is None:
+            self.feedback_message = "no contact"
+            return Status.FAILURE
+        face = getattr(segment, "face", None)
+        if face is None or mode.face == face:
+            self.feedback_message = f"on {mode}"
+            return Status.SUCCESS
+        self.feedback_message = f"on the {mode.face} face, segment on the {face} face"
+        return Status.FAILURE
 
 
 class AlwaysSuccess(Behaviour):
@@ -362,6 +429,17 @@ def register(registry: Registry) -> None:
         out_port("index", "int", "{relocation_index}", "current index"),
     ), "run the child once per planned relocation", **one),
         _control(lambda n, p, c: ForEachRelocation(n, c[0], p)))
+    add(NodeType("ForEachSegment", DECORATOR, (
+        in_port("relocation", "Relocation", "{relocation}", "the relocation being executed"),
+        out_port("segment", "FaceSegment", "{segment}", "current face segment"),
+        out_port("index", "int", "{segment_index}", "current segment index"),
+    ), "run the child once per face segment of the relocation", **one),
+        _control(lambda n, p, c: ForEachSegment(n, c[0], p)))
+    add(NodeType("IsOnSegmentFace", CONDITION, (
+        in_port("segment", "FaceSegment", "{segment}", "the face segment to push"),
+        in_port("contact_mode", "ContactMode", "{contact_mode}", "the pusher's current contact mode"),
+    ), "SUCCESS when the contact mode is on the segment's face"),
+        _control(lambda n, p, c: IsOnSegmentFace(n, p)))
     add(NodeType("AlwaysSuccess", ACTION, doc="SUCCESS"), _control(lambda n, p, c: AlwaysSuccess(n)))
     add(NodeType("AlwaysFailure", ACTION, doc="FAILURE"), _control(lambda n, p, c: AlwaysFailure(n)))
 

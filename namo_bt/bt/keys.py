@@ -32,6 +32,8 @@ RELOCATIONS = "relocations"
 RELOCATION = "relocation"
 RELOCATION_INDEX = "relocation_index"
 RELOCATION_FAILURE = "relocation_failure"
+SEGMENT = "segment"
+SEGMENT_INDEX = "segment_index"
 CONTACT_MODE = "contact_mode"
 REPLANS = "replans"
 LLM_CALLS = "llm_calls"
@@ -52,6 +54,8 @@ KEYS: dict[str, KeySpec] = {
         KeySpec(RELOCATION, "Relocation", "the relocation being executed (set by ForEachRelocation)"),
         KeySpec(RELOCATION_INDEX, "int", "index of the current relocation in `relocations`"),
         KeySpec(RELOCATION_FAILURE, "str", "why direct relocation planning failed (context for the LLM branch)"),
+        KeySpec(SEGMENT, "FaceSegment", "the face segment being pushed (set by ForEachSegment)"),
+        KeySpec(SEGMENT_INDEX, "int", "index of the current face segment of `relocation`"),
         KeySpec(CONTACT_MODE, "ContactMode", "current (face, anchor) contact mode of the pusher, or None"),
         KeySpec(REPLANS, "int", "number of replans done so far (written by RateLimitedReplan)"),
         KeySpec(LLM_CALLS, "int", "number of LLM dependency-expansion calls"),

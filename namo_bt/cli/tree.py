@@ -50,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.png}")
     if args.model:
         used = list(dict.fromkeys(n.node_id for n in tree.nodes if n.category != "builtin"
-                                  or n.node_id in ("RateLimitedReplan", "ForEachRelocation")))
+                                  or n.node_id in ("RateLimitedReplan", "ForEachRelocation", "ForEachSegment",
+                                                    "IsOnSegmentFace")))
         print("\n" + tree_nodes_model_xml(default_registry(), used))
     if args.keys:
         print("\nblackboard keys:\n" + describe_keys())
