@@ -35,7 +35,14 @@ from namo_bt.bt.service import PlanNamoService
 from namo_bt.bt.substitution import Substitution
 from namo_bt.errors import UserError
 from namo_bt.pushers import PUSHERS, scene_pusher
-from namo_bt.report import MissionReport, ObstacleReport, goal_reached, hypothesis_json, relocation_targets
+from namo_bt.report import (
+    MissionReport,
+    ObstacleReport,
+    goal_reached,
+    hypothesis_json,
+    llm_requests,
+    relocation_targets,
+)
 from namo_bt.scene import Scene, load_scene
 from namo_bt.sim.physics import PHYSICS_PRESETS
 from namo_bt.world_source import PERCEPTION_MODES, Trajectory, make_world_source
@@ -605,7 +612,8 @@ class Mission:
             hypothesis=hypothesis_json(hyp), obstacles=obstacles,
             plan_history=[h.label for h in executed],
             contact_switches=self.recorder.contact_switches if self.recorder is not None else 0,
-            replans=int(storage.get("/" + K.REPLANS) or 0), llm_calls=int(storage.get("/" + K.LLM_CALLS) or 0),
+            replans=int(storage.get("/" + K.REPLANS) or 0),
+            llm_requests=llm_requests(self.planning), llm_fallbacks=int(storage.get("/" + K.LLM_CALLS) or 0),
             collisions_with_fixed=traj.collisions_with_fixed(scene), plans=len(plans),
             ticks=outcome.ticks if outcome is not None else 0,
             faults=[str(f) for f in (outcome.faults if outcome is not None else [])],

@@ -57,6 +57,12 @@ class ObstacleReport:
         }
 
 
+def llm_requests(planning: Any) -> int:
+    """Requests the planning service's dependency expander sent to an LLM provider (cache hits and the
+    offline geometric reasoner do not count): 0 without an LLM, however often the fallback branch ran."""
+    return int(getattr(getattr(planning, "expander", None), "llm_calls", 0) or 0)
+
+
 @dataclass
 class MissionReport:
     """Everything `namo-bt run` reports; :meth:`to_json` is the report file."""
@@ -74,7 +80,8 @@ class MissionReport:
     plan_history: list[str] = field(default_factory=list)   # selected hypothesis of every plan, in order
     contact_switches: int = 0
     replans: int = 0
-    llm_calls: int = 0
+    llm_requests: int = 0                         # requests sent to an LLM provider (cache hits excluded)
+    llm_fallbacks: int = 0                        # activations of the LLM fallback branch of the tree
     collisions_with_fixed: int = 0
     plans: int = 0
     ticks: int = 0
@@ -122,7 +129,8 @@ class MissionReport:
             "obstacles": {o.id: o.to_json() for o in self.obstacles},
             "contact_switches": self.contact_switches,
             "replans": self.replans,
-            "llm_calls": self.llm_calls,
+            "llm_requests": self.llm_requests,
+            "llm_fallbacks": self.llm_fallbacks,
             "collisions_with_fixed": self.collisions_with_fixed,
             "plans": self.plans,
             "ticks": self.ticks,
@@ -151,7 +159,8 @@ class MissionReport:
             f"mission {self.scene}: {head}",
             f"  hypothesis {hyp}, goal error {f(self.goal_error_m, 'm', '.3f')} / {f(self.goal_error_deg, 'deg', '.1f')}, "
             f"sim {self.sim_time_s:.1f} s, wall {self.wall_time_s:.1f} s",
-            f"  replans {self.replans}, contact switches {self.contact_switches}, LLM calls {self.llm_calls}, "
+            f"  replans {self.replans}, contact switches {self.contact_switches}, "
+            f"LLM fallbacks {self.llm_fallbacks} ({self.llm_requests} LLM requests), "
             f"collisions with fixed {self.collisions_with_fixed}",
         ]
         for o in self.obstacles:

@@ -11,7 +11,8 @@ from namo_bt.bt.snapshot import read_log, replay_states
 from namo_bt.mission import Mission, MissionConfig
 
 REPORT_KEYS = {"success", "goal_error_m", "goal_error_deg", "sim_time_s", "wall_time_s", "hypothesis", "obstacles",
-               "contact_switches", "replans", "llm_calls", "collisions_with_fixed", "reason"}
+               "contact_switches", "replans", "llm_requests", "llm_fallbacks", "collisions_with_fixed",
+               "reason"}
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +62,8 @@ def test_tiny_mission_writes_report_pictures_and_replayable_log(tiny_run):
     assert states[-1].root == "SUCCESS"
     pushed = [s for s in states if s.status.get("MainTree/ReplanGuard/PlanAndExecute/MonitoredExecution/"
                                                  "DetourOrInteract/RelocateThenNavigate/ForEachRelocation/"
-                                                 "Relocate/PushTimeout/Push") == "RUNNING"]
+                                                 "Relocate/ForEachSegment/PushSegment/PushTimeout/Push")
+              == "RUNNING"]
     assert pushed, "the push leaf never ran"
     traj = json.loads((out / "trajectory.json").read_text())
     assert len(traj["t"]) == len(traj["robot"]) > 10

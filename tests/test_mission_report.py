@@ -34,8 +34,29 @@ def test_report_errors_and_json_contract():
     assert abs(o1["error_m"] - 0.03) < 1e-4 and abs(o1["error_deg"] - math.degrees(0.1)) < 1e-3
     assert abs(o1["moved_m"] - 1.0) < 1e-9
     for key in ("success", "goal_error_m", "goal_error_deg", "sim_time_s", "wall_time_s", "hypothesis",
-                "contact_switches", "replans", "llm_calls", "collisions_with_fixed"):
+                "contact_switches", "replans", "llm_requests", "llm_fallbacks", "collisions_with_fixed"):
         assert key in data
+
+
+def test_llm_requests_are_provider_calls_and_fallbacks_are_counted_apart():
+    from llm_fixtures import o2_context
+
+    from namo_bt.llm.cache import CachedReasoner
+    from namo_bt.planning.dependencies import DependencyExpander, GeometricReasoner, default_expander
+    from namo_bt.report import llm_requests
+
+    # no LLM configured: the fallback branch may run, but no request is ever sent
+    assert llm_requests(SimpleNamespace(expander=default_expander(None, use_env=False))) == 0
+    assert llm_requests(SimpleNamespace(expander=None)) == 0 and llm_requests(None) == 0
+    # a counted provider (the offline reasoner in the provider's slot): a cache hit is no request
+    provider = CachedReasoner(GeometricReasoner())
+    expander = DependencyExpander([provider, GeometricReasoner()])
+    provider.propose(o2_context())
+    provider.propose(o2_context())
+    assert llm_requests(SimpleNamespace(expander=expander)) == 1
+    data = report(llm_requests=1, llm_fallbacks=3).to_json()
+    assert (data["llm_requests"], data["llm_fallbacks"]) == (1, 3) and "llm_calls" not in data
+    assert "LLM fallbacks 3 (1 LLM requests)" in report(llm_requests=1, llm_fallbacks=3).summary()
 
 
 def test_exit_codes():

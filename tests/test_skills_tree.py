@@ -1,6 +1,7 @@
 """The real skill leaves inside the mission's trees, against a spawned PyBullet backend over Zenoh.
 
-The ``Relocate`` subtree of ``trees/mission.xml`` (Approach, MakeContact, PushWithSwitching, Retreat) runs
+The ``Relocate`` subtree of ``trees/mission.xml`` (Approach, MakeContact, then per face segment SwitchContact
+when the pusher is on another face and PushWithSwitching, then Retreat) runs
 with the default registry, where ``namo_bt.skills.robot`` makes the real skills the default
 implementations; ``Navigate`` runs from a one-leaf tree. Preempting a running push cancels it and
 commands zero track speed.
@@ -83,6 +84,26 @@ def test_relocate_subtree_pushes_the_box_to_its_target_and_retreats(link):
     assert link.skill_context.task.box_id == "o1"
 
 
+def test_relocate_subtree_switches_contact_between_planned_segments_as_a_tree_visit(link):
+    # a planned corner: 1.0 m from the back face, then 0.8 m sideways (+y) from the right face
+    start = Pose2(3.0, 3.0, 0.0)
+    path = [start] + [Pose2(3.0 + 0.2 * k, 3.0, 0.0) for k in range(1, 6)] + \
+        [Pose2(4.0, 3.0 + 0.2 * k, 0.0) for k in range(1, 5)]
+    modes = [ContactMode("back", "C")] * 5 + [ContactMode("right", "C")] * 4
+    reloc = Relocation(obstacle="o1", start=start, target=path[-1], push_path=path, modes=modes, switches=1,
+                       L_o=1.8, L_r=0.4, J_man=0.0, approach_pose=Pose2(2.08, 3.0, 0.0), robot_after=path[-1])
+    tree = load_tree("mission", main_tree="Relocate")
+    ex = executive(tree, link, relocation=reloc, contact_mode=None)
+    outcome = ex.run(max_ticks=6000)
+    assert outcome.success, (outcome, link.skill_context.task.log)
+    visits = tree.guard.activations
+    assert visits.count("SwitchContact") == 1 and visits.count("Push") == 2, visits
+    assert visits.index("Push") < visits.index("SwitchContact") < len(visits) - 1 - visits[::-1].index("Push")
+    assert link.skill_context.task.switches == 1
+    box = link.sense().boxes["o1"]
+    assert box.distance_to(path[-1]) <= 0.08, box
+
+
 def test_preempting_a_push_cancels_it_and_stops_the_tracks(link):
     tree = load_tree("mission", main_tree="Relocate")
     ex = executive(tree, link, relocation=relocation(Pose2(5.0, 3.0, 0.0)), contact_mode=None)
@@ -149,6 +170,7 @@ SWITCH_TREE = b"""<?xml version="1.0"?>
     </Action>
     <Action ID="SwitchContact">
       <input_port name="relocation" type="Relocation"/>
+      <input_port name="segment" type="FaceSegment"/>
       <inout_port name="contact_mode" type="ContactMode"/>
     </Action>
   </TreeNodesModel>

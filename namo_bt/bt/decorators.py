@@ -423,6 +423,15 @@ def register(registry: Registry) -> None:
         _control(lambda n, p, c: ForceSuccess(n, c[0])))
     add(NodeType("ForceFailure", DECORATOR, doc="FAILURE when the child finishes", **one),
         _control(lambda n, p, c: ForceFailure(n, c[0])))
+    _register_iteration(registry)
+    add(NodeType("AlwaysSuccess", ACTION, doc="SUCCESS"), _control(lambda n, p, c: AlwaysSuccess(n)))
+    add(NodeType("AlwaysFailure", ACTION, doc="FAILURE"), _control(lambda n, p, c: AlwaysFailure(n)))
+
+
+def _register_iteration(registry: Registry) -> None:
+    """The per-item decorators (relocations, face segments) and the segment-face condition."""
+    one = {"min_children": 1, "max_children": 1}
+    add = registry.add_type
     add(NodeType("ForEachRelocation", DECORATOR, (
         in_port("relocations", "list[Relocation]", "{relocations}", "relocations in execution order"),
         out_port("relocation", "Relocation", "{relocation}", "current relocation"),
@@ -440,6 +449,3 @@ def register(registry: Registry) -> None:
         in_port("contact_mode", "ContactMode", "{contact_mode}", "the pusher's current contact mode"),
     ), "SUCCESS when the contact mode is on the segment's face"),
         _control(lambda n, p, c: IsOnSegmentFace(n, p)))
-    add(NodeType("AlwaysSuccess", ACTION, doc="SUCCESS"), _control(lambda n, p, c: AlwaysSuccess(n)))
-    add(NodeType("AlwaysFailure", ACTION, doc="FAILURE"), _control(lambda n, p, c: AlwaysFailure(n)))
-

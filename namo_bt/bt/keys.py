@@ -58,7 +58,8 @@ KEYS: dict[str, KeySpec] = {
         KeySpec(SEGMENT_INDEX, "int", "index of the current face segment of `relocation`"),
         KeySpec(CONTACT_MODE, "ContactMode", "current (face, anchor) contact mode of the pusher, or None"),
         KeySpec(REPLANS, "int", "number of replans done so far (written by RateLimitedReplan)"),
-        KeySpec(LLM_CALLS, "int", "number of LLM dependency-expansion calls"),
+        KeySpec(LLM_CALLS, "int", "activations of the LLM dependency-expansion branch (with or without an LLM "
+                                  "configured; report.json llm_fallbacks)"),
         KeySpec(LAST_ERROR, "str", "last exception caught by the safety guard, prefixed with its node path"),
     )
 }
