@@ -22,12 +22,14 @@ from namo_bt.skills.base import SkillBehaviour
 from namo_bt.skills.link import Observation
 from namo_bt.skills.push_config import PushConfig
 from namo_bt.skills.push_task import PhaseTick, PushTask
+from namo_bt.skills.push_tracker import PusherTracker
 from py_trees.common import Status
 
 from namo_bt.bt import keys as K
 from namo_bt.contact import ContactMode
 from namo_bt.control.factory import make_controller
 from namo_bt.control.interface import WholeBodyController
+from namo_bt.geometry import Pose2
 from namo_bt.scene import Scene
 from namo_bt.transport.client import BackendError
 from namo_bt.transport.messages import Command
@@ -60,6 +62,17 @@ class SkillContext:
     task: PushTask
     mode: ContactMode | None = None
     history: list[str] = field(default_factory=list)
+    #: handed from a finished contact switch to the push of the next segment: the tracker that made the
+    #: contact (its controller state and lag integral carry on) and the box pose where the segment began
+    handover: SwitchHandover | None = None
+
+
+@dataclass(frozen=True)
+class SwitchHandover:
+    """What a contact switch hands to the push that follows it."""
+
+    tracker: PusherTracker
+    segment_start: Pose2 | None
 
 
 def blackboard_scene() -> Scene | None:

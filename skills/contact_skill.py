@@ -19,6 +19,7 @@ class MakeContactSkill(RobotSkill):
     def make_phase(self, obs: Observation) -> ContactPhase:
         relocation = self.ports.get("relocation")
         ctx = self.context(relocation.obstacle)
+        ctx.handover = None                 # a new contact: nothing carries over from an earlier switch
         if ctx.mode is None:
             ctx.mode = planned_or_online_mode(self, relocation, obs)
         return ContactPhase(ctx.task, ctx.mode, PusherTracker(ctx.task))

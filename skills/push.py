@@ -51,9 +51,11 @@ class PushWithSwitchingSkill(RobotSkill):
         self._configured(ctx)
         self._published = mode
         segment = self.ports.get("segment")
+        handover, ctx.handover = ctx.handover, None
+        tracker = handover.tracker if handover is not None else PusherTracker(ctx.task)
         if segment is None:
-            return SegmentedPush(ctx.task, relocation_segments(relocation), mode, PusherTracker(ctx.task))
-        return PushPhase(ctx.task, segment, mode, PusherTracker(ctx.task))
+            return SegmentedPush(ctx.task, relocation_segments(relocation), mode, tracker)
+        return PushPhase(ctx.task, segment, mode, tracker, handover.segment_start if handover else None)
 
     def on_running(self, goal: PhaseGoal) -> None:
         """Publish a face reached by an online switch (or a planned one inside a whole-relocation push)."""

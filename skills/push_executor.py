@@ -141,7 +141,8 @@ class SegmentedPush:
         self.mode = self.current.mode or self.mode
         if isinstance(self.current, SwitchPhase):
             self.task.note(obs, out.reason)
-            self.current = PushPhase(self.task, self.segments[self.index], self.mode, self.tracker)
+            self.current = PushPhase(self.task, self.segments[self.index], self.mode, self.tracker,
+                                     self.current.start_box)
             return PhaseTick(out.command)
         if self.index + 1 >= len(self.segments):
             return out

@@ -127,7 +127,7 @@ class PushPhase:
     """Push the box through one face segment (see the module docstring)."""
 
     def __init__(self, task: PushTask, segment: FaceSegment, mode: ContactMode,
-                 tracker: PusherTracker | None = None) -> None:
+                 tracker: PusherTracker | None = None, start: Pose2 | None = None) -> None:
         if not segment.poses:
             raise ValueError("PushPhase needs a non-empty object path")
         self.task = task
@@ -142,7 +142,10 @@ class PushPhase:
         self.sliding = False
         self._slide_start = 0.0
         self.progress = Progress()
-        self._start: Pose2 | None = None              # box pose at the segment's first tick
+        #: where the box began the segment: given (the box when the switch onto it began) or the box at the
+        #: first tick; the start of the planned polyline for the deviation check and of the densified path
+        self._start: Pose2 | None = start
+        self._densified = False
         cfg = task.config
         self.params = replace(cfg.mode_params, position_tolerance=cfg.position_tolerance,
                               yaw_tolerance=cfg.yaw_tolerance)
@@ -173,10 +176,11 @@ class PushPhase:
 
     def tick(self, obs: Observation) -> PhaseTick:
         box = self.task.box_pose(obs)
-        if self._start is None:
-            self._start = box
+        if not self._densified:
+            self._densified = True
+            self._start = self._start or box
             if len(self.path) > 1:
-                self.path = densify_object_path([box, *self.path], self.task.config.path_step)[1:]
+                self.path = densify_object_path([self._start, *self.path], self.task.config.path_step)[1:]
         if self.switch is not None:
             return self._tick_switch(obs, box)
         final_dec = self._select(box, self.path[-1], self._end_params())

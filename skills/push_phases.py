@@ -242,12 +242,15 @@ class SwitchPhase:
         self.tracker = tracker or PusherTracker(task)
         self.stage = SwitchStage.BACKOFF
         self.current: BackOffPhase | ApproachPhase | ContactPhase = BackOffPhase(task, clearance=task.config.backoff)
+        self.start_box: Pose2 | None = None         # the box pose when the switch began (a segment's start)
 
     def cancel(self) -> None:
         if isinstance(self.current, ApproachPhase):
             self.current.cancel()
 
     def tick(self, obs: Observation) -> PhaseTick:
+        if self.start_box is None:
+            self.start_box = obs.boxes.get(self.task.box_id)
         out = self.current.tick(obs)
         if out.status == Status.FAILURE and self.stage == SwitchStage.REPOSITION and self.fallbacks:
             failed_mode, self.mode = self.mode, self.fallbacks.pop(0)

@@ -11,7 +11,7 @@ counts toward ``PushConfig.max_switches`` (FAILURE once spent). SUCCESS writes t
 
 from __future__ import annotations
 
-from namo_bt.skills.common import PhaseGoal, RobotSkill
+from namo_bt.skills.common import PhaseGoal, RobotSkill, SwitchHandover
 from namo_bt.skills.link import Observation
 from namo_bt.skills.push_executor import online_switch, segment_switch
 from namo_bt.skills.push_phases import Refusal, SwitchPhase
@@ -50,5 +50,7 @@ class SwitchContactSkill(RobotSkill):
 
     def on_success(self, goal: PhaseGoal) -> None:
         relocation = self.ports.get("relocation")
-        self.context(relocation.obstacle).mode = goal.phase.mode
+        ctx = self.context(relocation.obstacle)
+        ctx.mode = goal.phase.mode
+        ctx.handover = SwitchHandover(goal.phase.tracker, goal.phase.start_box)
         self.ports.set("contact_mode", goal.phase.mode)
