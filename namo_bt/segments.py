@@ -12,11 +12,12 @@ the pushing skills; pure data, no behaviour-tree or simulator imports.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
-from typing import Any
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
-from namo_bt.contact import ContactMode
-from namo_bt.geometry import Pose2
+if TYPE_CHECKING:       # type hints only: the behaviour-tree core imports this module
+    from namo_bt.contact import ContactMode
+    from namo_bt.geometry import Pose2
 
 
 @dataclass(frozen=True)
@@ -89,7 +90,3 @@ def relocation_segments(relocation: Any) -> list[FaceSegment]:
     path = object_path(relocation)
     return face_segments(path, planned_modes(relocation)) or [online_segment(path)]
 
-
-def with_poses(segment: FaceSegment, poses: Sequence[Pose2]) -> FaceSegment:
-    """``segment`` pushing through other object poses (e.g. densified)."""
-    return replace(segment, poses=list(poses))

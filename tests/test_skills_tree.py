@@ -104,6 +104,32 @@ def test_relocate_subtree_switches_contact_between_planned_segments_as_a_tree_vi
     assert box.distance_to(path[-1]) <= 0.08, box
 
 
+def test_an_online_switch_inside_the_push_leaf_is_written_to_contact_mode(link):
+    # no planned modes: one online segment; the corner makes Eq. 12 leave the back face on the way
+    start, corner, target = Pose2(3.0, 3.0, 0.0), Pose2(4.2, 3.0, 0.0), Pose2(4.2, 4.0, 0.0)
+    reloc = Relocation(obstacle="o1", start=start, target=target, push_path=[start, corner, target], modes=[],
+                       switches=0, L_o=2.2, L_r=0.4, J_man=0.0, approach_pose=Pose2(2.08, 3.0, 0.0),
+                       robot_after=target)
+    tree = load_tree("mission", main_tree="Relocate")
+    ex = executive(tree, link, relocation=reloc, contact_mode=None)
+    import py_trees
+
+    written = []
+    push = tree.find("Push")[0].behaviour
+    for _ in range(8000):
+        ex.tick()
+        mode = py_trees.blackboard.Blackboard.get("contact_mode")
+        if push.status.name == "RUNNING" and (not written or written[-1] != mode):
+            written.append(mode)
+        if ex.tree.root.status.name != "RUNNING":
+            break
+    task = link.skill_context.task
+    assert tree.root.status.name == "SUCCESS", task.log
+    assert "SwitchContact" not in tree.guard.activations                 # no planned segment to switch to
+    assert task.switches >= 1 and any("switch back/" in line for line in task.log), task.log
+    assert len({m.face for m in written}) >= 2, written                  # the new face reached the blackboard
+
+
 def test_preempting_a_push_cancels_it_and_stops_the_tracks(link):
     tree = load_tree("mission", main_tree="Relocate")
     ex = executive(tree, link, relocation=relocation(Pose2(5.0, 3.0, 0.0)), contact_mode=None)
