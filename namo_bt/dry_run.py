@@ -4,7 +4,8 @@
 and a clock that advances one control period per tick. Scripted skill leaves report their success to it
 (:meth:`DryRunWorld.apply_scripted`), and it moves the world as the real skill would have: ``Navigate``
 puts the robot at the end of its route (or the goal), ``Approach`` at the relocation's approach pose,
-``PushWithSwitching`` puts the box on its target and the robot behind it, ``Retreat`` the robot at the
+``PushWithSwitching`` puts the box at the end of its face segment (on its target after the last one)
+and the robot behind it, ``Retreat`` the robot at the
 relocation's retreat pose. So a dry run plans, "executes" and replans on a world that changes the way
 the plan says it will, and its outcome is the tree's.
 """
@@ -106,13 +107,19 @@ def _approach(world: DryRunWorld, ports: Any) -> str:
 
 
 def _push(world: DryRunWorld, ports: Any) -> str:
+    """The box to the end of the pushed face segment (the relocation target after the last one)."""
     rel = ports.get("relocation")
     if rel is None:
         return ""
-    world.boxes[rel.obstacle] = rel.target
-    if rel.contact_poses:
+    segment = ports.get("segment") if "segment" in getattr(ports, "values", {}) else None
+    final = segment is None or segment.final or not segment.poses
+    end = rel.target if final else segment.poses[-1]
+    world.boxes[rel.obstacle] = end
+    if final and rel.contact_poses:
         world.robot = rel.contact_poses[-1]
-    return f"{rel.obstacle} at its target ({rel.target.x:.2f}, {rel.target.y:.2f})"
+    if final:
+        return f"{rel.obstacle} at its target ({end.x:.2f}, {end.y:.2f})"
+    return f"{rel.obstacle} at the end of {segment.label} ({end.x:.2f}, {end.y:.2f})"
 
 
 def _retreat(world: DryRunWorld, ports: Any) -> str:

@@ -9,7 +9,8 @@ from __future__ import annotations
 from namo_bt.skills.approach import planned_or_online_mode
 from namo_bt.skills.common import PhaseGoal, RobotSkill
 from namo_bt.skills.link import Observation
-from namo_bt.skills.push_executor import ContactPhase, PusherTracker
+from namo_bt.skills.push_phases import ContactPhase
+from namo_bt.skills.push_tracker import PusherTracker
 
 
 class MakeContactSkill(RobotSkill):
@@ -18,6 +19,7 @@ class MakeContactSkill(RobotSkill):
     def make_phase(self, obs: Observation) -> ContactPhase:
         relocation = self.ports.get("relocation")
         ctx = self.context(relocation.obstacle)
+        ctx.handover = None                 # a new contact: nothing carries over from an earlier switch
         if ctx.mode is None:
             ctx.mode = planned_or_online_mode(self, relocation, obs)
         return ContactPhase(ctx.task, ctx.mode, PusherTracker(ctx.task))

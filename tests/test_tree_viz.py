@@ -23,7 +23,8 @@ def test_tree_cli_prints_and_renders(tmp_path, capsys):
     assert main(["tree", "mission", "--svg", str(svg), "--png", str(png), "--keys"]) == 0
     out = capsys.readouterr().out
     assert out.splitlines()[0] == "ReplanGuard <RateLimitedReplan>"
-    assert "│       │   └── Push <PushWithSwitching>" in out
+    assert "│       │           └── Push <PushWithSwitching>" in out
+    assert "│       │       │       └── SwitchContact" in out    # a contact switch between face segments
     assert "relocation_index" in out  # --keys
     root = ET.parse(svg).getroot()
     texts = [t.text for t in root.iter("{http://www.w3.org/2000/svg}text")]
@@ -68,7 +69,11 @@ def test_snapshot_log_records_every_tick_and_replays(logged_run):
     assert [n["path"] for n in header["nodes"]] == [n.path for n in m.tree.nodes]
     assert [t["tick"] for t in ticks] == list(range(1, m.executive.ticks + 1))
     push = next(n.path for n in m.tree.nodes if n.name == "Push")
-    assert [t["status"].get(push) for t in ticks] == ["RUNNING", None, "SUCCESS"]
+    # two face segments: the first push runs two ticks, the second succeeds in one (SUCCESS again)
+    assert [t["status"].get(push) for t in ticks] == ["RUNNING", None, "SUCCESS", None]
+    switch = next(n.path for n in m.tree.nodes if n.name == "SwitchContact")
+    assert [t["status"].get(switch) for t in ticks] == ["INVALID", None, None, "SUCCESS"]   # the switch is a visit
+    assert [t["bb"].get("segment_index") for t in ticks] == [0, None, 1, None]
     assert ticks[0]["bb"]["strategy"] == "namo" and ticks[0]["bb"]["blockers"] == ["o1"]
     states = list(replay_states(header, ticks))
     assert states[1].status[push] == "RUNNING" and states[-1].root == "SUCCESS"
@@ -80,8 +85,8 @@ def test_replay_cli(logged_run, capsys, tmp_path):
     out = capsys.readouterr().out
     assert out.startswith("legend: tick = executive tick; t = backend (simulated) time")
     lines = [line for line in out.splitlines() if line.startswith("tick ") and "root=" in line]
-    assert [line.split()[1] for line in lines] == ["1", "3"]        # tick 2 changed nothing: not shown
-    assert "Push=S" in lines[-1] and "(2 of 3 ticks changed something" in out
+    assert [line.split()[1] for line in lines] == ["1", "3", "4"]   # tick 2 changed nothing: not shown
+    assert "Push=S" in lines[1] and "SwitchContact=S" in lines[2] and "(3 of 4 ticks changed something" in out
     assert "+strategy" in lines[0] and "[plan]" not in lines[0]     # the scripted service writes no plan
     assert main(["replay", str(log), "--all"]) == 0
     assert [ln.split()[1] for ln in capsys.readouterr().out.splitlines() if ln.startswith("tick ")][:3] == \
@@ -91,7 +96,7 @@ def test_replay_cli(logged_run, capsys, tmp_path):
     assert "tick 2  t=" in out and "root RUNNING" in out and "* Push <PushWithSwitching>" in out
     assert 'stroke="#1565c0"' in (tmp_path / "t2.svg").read_text()  # the running push is drawn blue
     assert main(["replay", str(log), "--step"]) == 0                 # no terminal: every change, in order
-    assert capsys.readouterr().out.count("blackboard (* = written this tick):") == 2
+    assert capsys.readouterr().out.count("blackboard (* = written this tick):") == 3
     assert main(["replay", str(log), "--at", "99"]) == 2
 
 
@@ -181,4 +186,4 @@ def test_generated_model_round_trips_into_the_mission_file(capsys):
     regenerated = re.sub(r"<TreeNodesModel>.*</TreeNodesModel>", model, text, flags=re.S)
     assert regenerated != text
     tree = load_tree_bytes(regenerated.encode(), "regenerated.xml")
-    assert len(tree.nodes) == 28
+    assert len(tree.nodes) == 34

@@ -33,6 +33,8 @@ RELOCATIONS = "relocations"
 RELOCATION = "relocation"
 RELOCATION_INDEX = "relocation_index"
 RELOCATION_FAILURE = "relocation_failure"
+SEGMENT = "segment"
+SEGMENT_INDEX = "segment_index"
 CONTACT_MODE = "contact_mode"
 REPLANS = "replans"
 LLM_CALLS = "llm_calls"
@@ -55,9 +57,12 @@ KEYS: dict[str, KeySpec] = {
         KeySpec(RELOCATION_INDEX, "int", "index of the current relocation in `relocations`"),
         KeySpec(RELOCATION_FAILURE, "RelocationFailure",
                 "why direct relocation planning failed (str() is the reason; the LLM branch resumes from it)"),
+        KeySpec(SEGMENT, "FaceSegment", "the face segment being pushed (set by ForEachSegment)"),
+        KeySpec(SEGMENT_INDEX, "int", "index of the current face segment of `relocation`"),
         KeySpec(CONTACT_MODE, "ContactMode", "current (face, anchor) contact mode of the pusher, or None"),
         KeySpec(REPLANS, "int", "number of replans done so far (written by RateLimitedReplan)"),
-        KeySpec(LLM_CALLS, "int", "number of LLM dependency-expansion calls"),
+        KeySpec(LLM_CALLS, "int", "activations of the LLM dependency-expansion branch (with or without an LLM "
+                                  "configured; report.json llm_fallbacks)"),
         KeySpec(LAST_ERROR, "str", "last exception caught by the safety guard, prefixed with its node path"),
     )
 }
