@@ -3,7 +3,9 @@
 The first line is a header (``{"type": "header", "file", "main_tree", "nodes": [...]}``) with the
 node table (path, parent, id, name, kind). Each tick adds ``{"type": "tick", "tick", "t", "root",
 "status": {path: STATUS}, "bb": {key: value}}`` holding only what changed since the previous tick
-(``faults`` when the safety guard caught something). :class:`SnapshotLogger` is an executive hook;
+(``faults`` when the safety guard caught something, ``msg`` with the nodes' changed feedback messages,
+``world`` with the robot and box poses ``{"robot": [x, y, yaw_deg], "boxes": {id: pose}}`` when the
+robot service's last observation changed; live viewers draw the map from it). :class:`SnapshotLogger` is an executive hook;
 the same records go to every sink (the file, a Zenoh publisher, a list in tests).
 :func:`replay_states` rebuilds the full state at every tick from a log.
 """
@@ -93,6 +95,8 @@ class SnapshotLogger:
         self.sinks = sinks
         self.prev_status: dict[str, str] = {}
         self.prev_bb: dict[str, Any] = {}
+        self.prev_msg: dict[str, str] = {}
+        self.prev_obs: Any = None
         self.faults_seen = 0
         self.started = False
 
@@ -123,11 +127,56 @@ class SnapshotLogger:
             bb[key.lstrip("/")] = to_jsonable(value)
         record: dict[str, Any] = {"type": "tick", "tick": executive.ticks, "t": round(executive.clock(), 6),
                                   "root": tree.root.status.value, "status": status, "bb": bb}
+        self._add_messages(tree, record)
+        self._add_world(executive, record)
         faults = tree.guard.faults
         if len(faults) > self.faults_seen:
             record["faults"] = [str(f) for f in faults[self.faults_seen:]]
             self.faults_seen = len(faults)
         self._emit(record)
+
+    def _add_messages(self, tree: Any, record: dict[str, Any]) -> None:
+        msg: dict[str, str] = {}
+        for info in tree.nodes:
+            text = info.behaviour.feedback_message or ""
+            if self.prev_msg.get(info.path, "") != text:
+                msg[info.path] = text[:200]
+                self.prev_msg[info.path] = text
+        if msg:
+            record["msg"] = msg
+
+    def _add_world(self, executive: Any, record: dict[str, Any]) -> None:
+        """Robot and box poses of the robot service's latest observation (duck-typed: ``.last`` with
+        ``.base`` and ``.boxes``), only when a new observation arrived."""
+        robot = getattr(executive, "services", {}).get("robot")
+        obs = getattr(robot, "last", None)
+        if obs is None or obs is self.prev_obs or not hasattr(obs, "base"):
+            return
+        self.prev_obs = obs
+        record["world"] = {"robot": to_jsonable(obs.base),
+                           "boxes": to_jsonable(dict(getattr(obs, "boxes", {}) or {}))}
+
+
+def merge_tick(into: dict[str, Any] | None, record: dict[str, Any]) -> dict[str, Any]:
+    """``into`` followed by tick ``record`` as one tick record (the later value of every key wins; faults
+    add up). ``into`` is not modified; None starts from ``record``."""
+    if into is None:
+        merged = dict(record)
+        for part in ("status", "bb", "msg"):
+            merged[part] = dict(record.get(part, {}))
+        merged["faults"] = list(record.get("faults", []))
+        return merged
+    merged = dict(into)
+    for field_name in ("type", "tick", "t", "root"):
+        if field_name in record:
+            merged[field_name] = record[field_name]
+    for part in ("status", "bb", "msg"):
+        merged[part] = {**into.get(part, {}), **record.get(part, {})}
+    merged["faults"] = list(into.get("faults", [])) + list(record.get("faults", []))
+    if "world" in record:
+        merged["world"] = record["world"]
+    return merged
+
 
 def read_log(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """Header and tick records of a snapshot log (UserError on a bad file)."""
@@ -163,14 +212,18 @@ class ReplayState:
     blackboard: dict[str, Any]
     changed: dict[str, str]
     faults: list[str]
+    messages: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
 def replay_states(header: dict[str, Any], ticks: list[dict[str, Any]]) -> Iterator[ReplayState]:
     """Apply the per-tick diffs in order."""
     status = {n["path"]: "INVALID" for n in header["nodes"]}
     bb: dict[str, Any] = {}
+    msg: dict[str, str] = {}
     for rec in ticks:
         status.update(rec.get("status", {}))
         bb.update(rec.get("bb", {}))
+        msg.update(rec.get("msg", {}))
         yield ReplayState(int(rec.get("tick", 0)), float(rec.get("t", 0.0)), str(rec.get("root", "")),
-                          dict(status), dict(bb), dict(rec.get("status", {})), list(rec.get("faults", [])))
+                          dict(status), dict(bb), dict(rec.get("status", {})), list(rec.get("faults", [])),
+                          {k: v for k, v in msg.items() if v})

@@ -23,6 +23,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("namo_bt.cli.sim", "start the PyBullet backend served over Zenoh"),
     "tree": ("namo_bt.cli.tree", "print or render a mission tree file"),
     "replay": ("namo_bt.cli.replay", "step through a tree snapshot log"),
+    "view": ("namo_bt.cli.view", "watch a mission tree live or recorded in a browser"),
     "scenes": ("namo_bt.cli.scenes", "list or validate scenes"),
 }
 

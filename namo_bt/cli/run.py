@@ -18,6 +18,7 @@ from pathlib import Path
 from namo_bt.cli.tree import add_substitution_arguments, substitution_from_args
 from namo_bt.mission import CONTROLLERS, PLANNERS, PUSHERS, MissionConfig, run_mission
 from namo_bt.sim.physics import PHYSICS_PRESETS
+from namo_bt.view.attach import add_run_arguments, attach_from_args
 from namo_bt.world_source import PERCEPTION_MODES
 
 
@@ -53,6 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", "-v", action="store_true", help="show the live tree view instead of the status line")
     parser.add_argument("--quiet", "-q", action="store_true", help="no progress output, only the summary")
     add_substitution_arguments(parser)
+    add_run_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -64,7 +66,12 @@ def run(args: argparse.Namespace) -> int:
         timeout_s=args.timeout, robot=args.robot, quiet=args.quiet, verbose=args.verbose,
         pictures=not args.no_pictures, animation=not (args.no_pictures or args.no_gif),
     )
-    report = run_mission(config)
+    views = attach_from_args(args)          # --view / --view-listen: live viewers of this mission
+    config.hooks += views.hooks
+    try:
+        report = run_mission(config)
+    finally:
+        views.close()
     print(report.summary())
     print(f"report: {report.files.get('report')}")
     if not report.success:

@@ -91,3 +91,9 @@ def load_key(robot: str) -> str:
 def tree_snapshot_key(robot: str) -> str:
     """Executive behaviour-tree snapshots (published by the tree executive for live viewers)."""
     return key(robot, "tree", "snapshot")
+
+
+def tree_latest_key(robot: str) -> str:
+    """Query (served by the tree executive): the snapshot header and the full current tree state, so a
+    viewer that starts after the mission catches up before following ``tree_snapshot_key``."""
+    return key(robot, "tree", "latest")
