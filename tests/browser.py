@@ -90,12 +90,16 @@ class Browser:
 
     def wait_for(self, expression: str, timeout: float = 20.0) -> Any:
         deadline = time.monotonic() + timeout
+        error = ""
         while True:
-            value = self.eval(expression)
+            try:
+                value = self.eval(expression)
+            except RuntimeError as exc:          # e.g. the page is still loading: no document.body yet
+                value, error = None, str(exc)
             if value:
                 return value
             if time.monotonic() > deadline:
-                raise AssertionError(f"timed out waiting for: {expression}")
+                raise AssertionError(f"timed out waiting for: {expression} {error}")
             time.sleep(0.1)
 
     def screenshot(self, path: str | Path) -> None:

@@ -41,6 +41,15 @@ def plan_text(plan: Any) -> str:
     return f"{label} ({feasible}/{len(hyps)} hypotheses feasible)"
 
 
+def contact_mode(value: Any) -> dict[str, str] | None:
+    """``{"face", "anchor"}`` from a logged contact mode (a ContactMode's fields or a [face, anchor] pair)."""
+    if isinstance(value, dict) and "face" in value:
+        return {"face": str(value["face"]), "anchor": str(value.get("anchor", "?"))}
+    if isinstance(value, (list, tuple)) and len(value) == 2:
+        return {"face": str(value[0]), "anchor": str(value[1])}
+    return None
+
+
 def _bb_events(prev: dict[str, Any], bb: dict[str, Any]) -> list[tuple[EventKind, str]]:
     out: list[tuple[EventKind, str]] = []
     if "plan" in bb and bb["plan"] is not None:
@@ -50,8 +59,8 @@ def _bb_events(prev: dict[str, Any], bb: dict[str, Any]) -> list[tuple[EventKind
     rel = bb.get("relocation")
     if isinstance(rel, dict):
         out.append((EventKind.RELOCATE, f"{rel.get('obstacle', '?')} to {_pose(rel.get('target'))}"))
-    mode = bb.get("contact_mode")
-    if isinstance(mode, dict) and mode != prev.get("contact_mode"):
+    mode = contact_mode(bb.get("contact_mode"))
+    if mode is not None and mode != contact_mode(prev.get("contact_mode")):
         out.append((EventKind.CONTACT, f"contact {mode.get('face', '?')} face, anchor {mode.get('anchor', '?')}"))
     if isinstance(bb.get("llm_calls"), int) and bb["llm_calls"] > (prev.get("llm_calls") or 0):
         out.append((EventKind.LLM, f"LLM call #{bb['llm_calls']}"))

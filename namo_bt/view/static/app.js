@@ -126,7 +126,7 @@ function renderTree(st) {
     const t = g.querySelector("text.msg");
     t.textContent = clip(msg, 27);
     g.querySelector("title").textContent = g.querySelector("title").textContent.split("\n")[0] + (msg ? "\n" + msg : "");
-    if (active && S.follow) scrollToNode(g);
+    if (active && path !== S.shownActive) { S.shownActive = path; scrollToNode(g); }
   }
 }
 function scrollToNode(g) {                    // keep the running node in view while following
@@ -155,6 +155,7 @@ function fmtValue(key, v) {
   if (key === "relocations" && Array.isArray(v)) return v.map(r => `${r.obstacle} → ${isPose(r.target) ? fmtPose(r.target) : "?"}`).join("; ") || "none";
   if (key === "route" && Array.isArray(v)) return v.length ? `${v.length} poses ${fmtPose(v[0])} → ${fmtPose(v[v.length - 1])}` : "empty";
   if (key === "world" && typeof v === "object") return `robot ${isPose(v.robot) ? fmtPose(v.robot) : "?"}; ` + Object.entries(v.objects || {}).map(([k, p]) => `${k} ${fmtPose(p)}`).join(", ");
+  if (key === "contact_mode" && Array.isArray(v) && v.length === 2) return `${v[0]} face, anchor ${v[1]}`;
   if (key === "contact_mode" && typeof v === "object") return `${v.face} face, anchor ${v.anchor}`;
   return clip(typeof v === "string" ? v : JSON.stringify(v), 180);
 }
@@ -227,7 +228,9 @@ function renderMap(st, index) {
     g.appendChild(el("line", {class: "heading", x1: X(robot[0]), y1: Y(robot[1]), x2: X(robot[0] + fp[0] / 2 * Math.cos(a)), y2: Y(robot[1] + fp[0] / 2 * Math.sin(a))}));
     svg.appendChild(g);
   }
-  const mode = st.bb.contact_mode, rel = st.bb.relocation;
+  let mode = st.bb.contact_mode;
+  if (Array.isArray(mode)) mode = {face: mode[0], anchor: mode[1]};
+  const rel = st.bb.relocation;
   if (mode && rel && sizes[rel.obstacle] && world && world.boxes && world.boxes[rel.obstacle]) {
     const c = contactPoint(world.boxes[rel.obstacle], sizes[rel.obstacle], mode);
     if (c) svg.appendChild(el("circle", {class: "contact", cx: X(c[0]), cy: Y(c[1]), r: 0.08, "data-face": mode.face, "data-anchor": mode.anchor}));
@@ -267,6 +270,7 @@ function render() {
   badge.textContent = st.root; badge.className = `badge ${st.root}`; badge.dataset.status = st.root;
   document.getElementById("clock").textContent = `t = ${Number(st.t).toFixed(2)} s`;
   document.body.dataset.records = S.records.length;
+  document.body.dataset.loaded = "1";
   document.body.dataset.tick = st.tick;
 }
 let renderQueued = false;
@@ -301,12 +305,13 @@ async function poll() {
       await new Promise(ok => setTimeout(ok, 1000));
       continue;
     }
-    if (got || !document.body.dataset.loaded) {
-      if (!S.live && !got && S.initialAt !== undefined) seek(S.initialAt);
-      document.body.dataset.loaded = S.records.length ? "1" : "";
-      queueRender();
+    if (got) queueRender();
+    if (!S.live && !got) {                      // a recorded log: everything is here
+      if (S.initialAt !== undefined) { seek(S.initialAt); S.initialAt = undefined; }
+      render();
+      document.body.dataset.complete = "1";
+      return;
     }
-    if (!S.live && !got) { document.body.dataset.complete = "1"; if (S.initialAt !== undefined) { seek(S.initialAt); S.initialAt = undefined; render(); } return; }
   }
 }
 function seek(tick) {
