@@ -2,22 +2,28 @@
 
 ``namo-bt run`` calls :func:`add_run_arguments` on its parser and :func:`attach_from_args` before the
 mission starts; the returned :class:`LiveViews` carries the executive hooks to add and is closed after
-the run. ``--view [PORT]`` serves the page in-process (the hook only appends records to the store: the
-HTTP threads do the rest); ``--view-listen ENDPOINT`` opens a Zenoh session listening there and
-publishes the snapshots (rate-limited) for ``namo-bt view ENDPOINT`` on another machine.
+the run. Both options publish the tree snapshots (rate-limited and merged, see
+:class:`~namo_bt.bt.publish.ZenohSnapshotPublisher`) on a Zenoh session that listens on an endpoint:
+
+* ``--view-listen ENDPOINT``: for ``namo-bt view ENDPOINT`` on another machine;
+* ``--view [PORT]``: on a free loopback endpoint, followed by a ``namo-bt view`` child process that
+  serves the page. The HTTP work (and its Python GIL) stays in that process: the executive's cost is
+  one snapshot diff per tick and one Zenoh put per 50 ms, however many tabs are open.
 """
 
 from __future__ import annotations
 
 import argparse
+import socket
+import subprocess
 import sys
+import threading
 from dataclasses import dataclass, field
 from typing import Any
 
 from namo_bt.bt.snapshot import SnapshotLogger
 from namo_bt.errors import UserError
-from namo_bt.view.server import DEFAULT_HOST, DEFAULT_PORT, ViewServer
-from namo_bt.view.store import SnapshotStore
+from namo_bt.view.server import DEFAULT_HOST, DEFAULT_PORT
 
 
 @dataclass
@@ -33,51 +39,83 @@ class LiveViews:
     """What :func:`attach_live_views` started: hooks for the executive, and how to stop it all."""
 
     hooks: list[Any] = field(default_factory=list)
-    server: ViewServer | None = None
-    store: SnapshotStore | None = None
+    url: str | None = None                # the page, with --view
+    endpoint: str | None = None           # where the snapshots are published
     session: Any = None
     publisher: Any = None
-
-    @property
-    def url(self) -> str | None:
-        return self.server.url if self.server is not None else None
+    child: subprocess.Popen | None = None  # the `namo-bt view` process serving the page
 
     def close(self) -> None:
         if self.publisher is not None:
             self.publisher.close()
+        if self.child is not None:
+            self.child.terminate()
+            try:
+                self.child.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.child.kill()
+                self.child.wait()
         if self.session is not None:
             self.session.close()
-        if self.server is not None:
-            self.server.stop()
 
 
 def attach_live_views(options: LiveViewOptions, stream: Any = None) -> LiveViews:
     """Start what ``options`` ask for and return the hooks to run with (none when nothing is asked)."""
     views = LiveViews()
-    sinks: list[Any] = []
+    if options.port is None and options.listen is None:
+        return views
+    out = stream or sys.stderr
     try:
-        if options.port is not None:
-            views.store = SnapshotStore(meta={"source": "this mission", "live": True, "report": None})
-            views.server = ViewServer(views.store, options.host, options.port).start()
-            sinks.append(views.store)
-            print(f"[run] viewer: {views.url}", file=stream or sys.stderr, flush=True)
+        views.endpoint = options.listen or f"tcp/127.0.0.1:{_free_port()}"
+        _publish(views, views.endpoint, options.robot)
         if options.listen is not None:
-            from namo_bt.bt.publish import ZenohSnapshotPublisher
-            from namo_bt.transport.session import open_session
-
-            try:
-                views.session = open_session(listen=[options.listen])
-            except Exception as exc:  # noqa: BLE001 - zenoh's own error type
-                raise UserError(f"--view-listen {options.listen}: cannot listen there ({exc})") from None
-            views.publisher = ZenohSnapshotPublisher(views.session, options.robot)
-            sinks.append(views.publisher)
-            print(f"[run] snapshots for `namo-bt view {options.listen}`", file=stream or sys.stderr, flush=True)
+            print(f"[run] snapshots for `namo-bt view {options.listen}`", file=out, flush=True)
+        if options.port is not None:
+            views.url = _start_viewer(views, options)
+            print(f"[run] viewer: {views.url}", file=out, flush=True)
     except UserError:
         views.close()
         raise
-    if sinks:
-        views.hooks.append(SnapshotLogger(sinks))
+    views.hooks.append(SnapshotLogger([views.publisher]))
     return views
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _publish(views: LiveViews, endpoint: str, robot: str) -> None:
+    from namo_bt.bt.publish import ZenohSnapshotPublisher
+    from namo_bt.transport.session import open_session
+
+    try:
+        views.session = open_session(listen=[endpoint])
+    except Exception as exc:  # noqa: BLE001 - zenoh's own error type
+        raise UserError(f"cannot publish tree snapshots on {endpoint} ({exc})") from None
+    views.publisher = ZenohSnapshotPublisher(views.session, robot)
+
+
+def _start_viewer(views: LiveViews, options: LiveViewOptions, timeout_s: float = 30.0) -> str:
+    """Start `namo-bt view ENDPOINT` as a child and return the address it serves."""
+    assert views.endpoint is not None
+    cmd = [sys.executable, "-m", "namo_bt.cli.main", "view", views.endpoint, "--port", str(options.port),
+           "--host", options.host, "--robot", options.robot, "--timeout", str(int(timeout_s))]
+    views.child = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first: list[str] = []
+    reader = threading.Thread(target=lambda: first.append(views.child.stdout.readline()), daemon=True)  # type: ignore[union-attr]
+    reader.start()
+    reader.join(timeout_s)
+    line = first[0] if first else ""
+    if " at http" not in line:
+        views.child.kill()
+        _, err = views.child.communicate()
+        why = (err.strip().splitlines() or ["no answer"])[-1].replace("namo-bt view: error: ", "")
+        raise UserError(f"--view: the viewer did not start: {why}")
+    threading.Thread(target=views.child.stdout.read, daemon=True).start()  # type: ignore[union-attr]
+    threading.Thread(target=views.child.stderr.read, daemon=True).start()  # type: ignore[union-attr]
+    return line.rsplit(" at ", 1)[1].split()[0]
 
 
 def _port(text: str) -> int:

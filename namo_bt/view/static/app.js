@@ -273,11 +273,15 @@ function render() {
   document.body.dataset.loaded = "1";
   document.body.dataset.tick = st.tick;
 }
-let renderQueued = false;
+// Redraw at most every RENDER_GAP_MS and ask the server at most every POLL_GAP_MS: a fast mission
+// then costs the page (and the server) a bounded amount of work per second, however fast it ticks.
+const RENDER_GAP_MS = 100, POLL_GAP_MS = 100;
+let renderQueued = false, lastRender = 0;
 function queueRender() {
   if (renderQueued) return;
   renderQueued = true;
-  setTimeout(() => { renderQueued = false; render(); }, 30);
+  const wait = Math.max(10, RENDER_GAP_MS - (performance.now() - lastRender));
+  setTimeout(() => { renderQueued = false; lastRender = performance.now(); render(); }, wait);
 }
 
 function apply(res) {
@@ -306,6 +310,7 @@ async function poll() {
       continue;
     }
     if (got) queueRender();
+    if (S.live) await new Promise(ok => setTimeout(ok, POLL_GAP_MS));
     if (!S.live && !got) {                      // a recorded log: everything is here
       if (S.initialAt !== undefined) { seek(S.initialAt); S.initialAt = undefined; }
       render();
