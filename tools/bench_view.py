@@ -40,13 +40,14 @@ def make(hooks: list) -> Executive:
     return Executive(tree, robot=RecordingRobot(), planning=planning, script=script, period_s=0, hooks=hooks)
 
 
-def tick_us(ex: Executive, ticks: int) -> float:
+def tick_us(ex: Executive, ticks: int) -> tuple[float, float]:
+    """Wall and executive-thread CPU µs per tick (CPU time leaves out waiting for a busy machine)."""
     for _ in range(50):
         ex.tick()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     for _ in range(ticks):
         ex.tick()
-    return (time.perf_counter() - t0) / ticks * 1e6
+    return (time.perf_counter() - t0) / ticks * 1e6, (time.thread_time() - c0) / ticks * 1e6
 
 
 #: a client polling like the page does (long poll, then 100 ms pause), in its own process
@@ -62,8 +63,8 @@ while True:
 
 
 def run_case(tabs: int | None, ticks: int, log_dir: str, chromium: str | None,
-             pollers: int = 0) -> tuple[float, list[float]]:
-    """µs per tick (``tabs`` None: no viewer) and, with tabs, the tick-to-page latencies in ms."""
+             pollers: int = 0) -> tuple[tuple[float, float], list[float]]:
+    """(wall, CPU) µs per tick (``tabs`` None: no viewer) and, with tabs, the tick-to-page latencies in ms."""
     import subprocess
 
     sink = JsonlSink(os.path.join(log_dir, "bench.jsonl"), flush_every=200)
@@ -126,13 +127,15 @@ def main() -> None:
     else:
         print("chromium not installed: only the cases without a browser tab")
     with tempfile.TemporaryDirectory() as tmp:
-        print(f"{'case':<18} {'µs/tick (median of ' + str(args.repeats) + ')':>26}   tick→page latency ms")
+        print(f"medians of {args.repeats} run(s) of {args.ticks} ticks, {os.cpu_count()} CPU(s)")
+        print(f"{'case':<18} {'wall µs/tick':>13} {'CPU µs/tick':>12}   tick→page latency ms")
         for name, tabs, pollers in cases:
             runs = [run_case(tabs, args.ticks, tmp, chromium, pollers) for _ in range(args.repeats)]
-            us = statistics.median(r[0] for r in runs)
+            wall = statistics.median(r[0][0] for r in runs)
+            cpu = statistics.median(r[0][1] for r in runs)
             lat = [x for r in runs for x in r[1]]
             lat_text = (f"median {statistics.median(lat):.0f}, max {max(lat):.0f} (n={len(lat)})" if lat else "-")
-            print(f"{name:<18} {us:>26.0f}   {lat_text}")
+            print(f"{name:<18} {wall:>13.0f} {cpu:>12.0f}   {lat_text}", flush=True)
 
 
 if __name__ == "__main__":

@@ -32,6 +32,7 @@ class LiveViewOptions:
     host: str = DEFAULT_HOST
     listen: str | None = None            # Zenoh endpoint for remote viewers (None: none)
     robot: str = "namo"
+    groot2: int | None = None            # Groot2 monitoring on this port and the next (None: off)
 
 
 @dataclass
@@ -44,8 +45,11 @@ class LiveViews:
     session: Any = None
     publisher: Any = None
     child: subprocess.Popen | None = None  # the `namo-bt view` process serving the page
+    groot2: Any = None                     # the Groot2Server
 
     def close(self) -> None:
+        if self.groot2 is not None:
+            self.groot2.close()
         if self.publisher is not None:
             self.publisher.close()
         if self.child is not None:
@@ -62,9 +66,15 @@ class LiveViews:
 def attach_live_views(options: LiveViewOptions, stream: Any = None) -> LiveViews:
     """Start what ``options`` ask for and return the hooks to run with (none when nothing is asked)."""
     views = LiveViews()
+    out = stream or sys.stderr
+    if options.groot2 is not None:
+        from namo_bt.groot2.server import Groot2Server
+
+        views.groot2 = Groot2Server(options.groot2)
+        views.hooks.append(views.groot2)
+        print(f"[run] Groot2 monitor: connect Groot2 to this machine, port {options.groot2}", file=out, flush=True)
     if options.port is None and options.listen is None:
         return views
-    out = stream or sys.stderr
     try:
         views.endpoint = options.listen or f"tcp/127.0.0.1:{_free_port()}"
         _publish(views, views.endpoint, options.robot)
@@ -131,6 +141,9 @@ def _port(text: str) -> int:
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--view", nargs="?", type=_port, const=DEFAULT_PORT, metavar="PORT",
                         help=f"serve the live viewer page for this mission (default port {DEFAULT_PORT})")
+    parser.add_argument("--groot2", nargs="?", type=_port, const=1667, metavar="PORT",
+                        help="serve the Groot2 monitoring protocol (BehaviorTree.CPP 4.x) on PORT and PORT+1 "
+                             "(default 1667)")
     parser.add_argument("--view-listen", metavar="ENDPOINT",
                         help="publish tree snapshots on a Zenoh session listening at ENDPOINT, for "
                              "`namo-bt view ENDPOINT` on another machine")
@@ -138,4 +151,5 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 def attach_from_args(args: argparse.Namespace) -> LiveViews:
     return attach_live_views(LiveViewOptions(port=getattr(args, "view", None), listen=getattr(args, "view_listen", None),
-                                             robot=getattr(args, "robot", "namo")))
+                                             robot=getattr(args, "robot", "namo"),
+                                             groot2=getattr(args, "groot2", None)))
