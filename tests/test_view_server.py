@@ -256,3 +256,32 @@ def test_zenoh_publisher_rate_limits_and_answers_the_latest_state():
         publisher.close()
     finally:
         session.close()
+
+
+def test_pending_ticks_are_published_when_the_tree_stops_ticking():
+    """A tick merged behind the rate limit goes out by itself (e.g. while a long plan blocks the tree)."""
+    from namo_bt.transport.keys import tree_snapshot_key
+    from namo_bt.transport.session import open_session
+
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    session = open_session(listen=[endpoint])
+    viewer = open_session(connect=[endpoint])
+    try:
+        got: list[dict] = []
+        sub = viewer.declare_subscriber(tree_snapshot_key("namo"), lambda s: got.append(json.loads(s.payload.to_bytes())))
+        publisher = ZenohSnapshotPublisher(session, "namo", min_interval_s=0.2)
+        deadline = time.monotonic() + 10
+        while not got and time.monotonic() < deadline:            # until the peers are connected
+            publisher({"type": "header", "nodes": []})
+            time.sleep(0.05)
+        publisher({"type": "tick", "tick": 1, "root": "RUNNING", "status": {"a": "RUNNING"}, "bb": {}})
+        publisher({"type": "tick", "tick": 2, "root": "RUNNING", "status": {"a": "SUCCESS"}, "bb": {}})
+        while not any(r.get("tick") == 2 for r in got) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        last = [r for r in got if r.get("type") == "tick"][-1]
+        assert last["tick"] == 2 and last["status"]["a"] == "SUCCESS"
+        publisher.close()
+        sub.undeclare()
+    finally:
+        viewer.close()
+        session.close()
