@@ -1,5 +1,6 @@
 """`namo-bt replay LOG`: step through a tree snapshot log (JSONL written during a run).
 
+A Groot2 ``.btlog`` (written next to it by `namo-bt run`) prints its transitions and final tree.
 Without options it prints one line per tick (status and blackboard changes) and the final tree;
 ``--at N`` shows the tree and blackboard after tick N (``--svg``/``--png`` draw it); ``--step`` shows
 every tick's tree and waits for Enter (``q`` quits).
@@ -17,7 +18,7 @@ from namo_bt.errors import UserError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("log", metavar="LOG", help="snapshot log (JSONL)")
+    parser.add_argument("log", metavar="LOG", help="snapshot log (tree.jsonl) or Groot2 log (.btlog)")
     parser.add_argument("--step", action="store_true", help="show each tick, wait for Enter (q quits)")
     parser.add_argument("--at", type=int, metavar="N", help="show the state after tick N")
     parser.add_argument("--ascii", action="store_true", help="ASCII instead of unicode")
@@ -43,6 +44,11 @@ def frame(header: dict, state: ReplayState, ascii_only: bool) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if str(args.log).endswith(".btlog"):
+        from namo_bt.groot2.btlog import read_btlog, replay_text
+
+        print(replay_text(read_btlog(args.log), args.ascii))
+        return 0
     header, ticks = read_log(args.log)
     states = list(replay_states(header, ticks))
     if not states:

@@ -2,7 +2,8 @@
 
 Starts the embedded PyBullet backend as a child process on loopback Zenoh (lock-step unless
 ``--realtime``) or uses ``--connect ENDPOINT``; writes ``report.json``, ``plan.png``, ``run.png``,
-``run.gif``, ``tree.jsonl`` (replay with `namo-bt replay`) and ``trajectory.json`` into ``--out``.
+``run.gif``, ``tree.jsonl`` (replay with `namo-bt replay` or `namo-bt view`), ``tree.btlog`` (Groot2's
+replay format) and ``trajectory.json`` into ``--out``.
 Exit codes: 0 mission succeeded, 1 mission failed (reason printed and in the report), 2 bad input or
 backend unreachable, 130 / 143 stopped by Ctrl-C / SIGTERM (partial report written).
 """
@@ -18,7 +19,7 @@ from pathlib import Path
 from namo_bt.cli.tree import add_substitution_arguments, substitution_from_args
 from namo_bt.mission import CONTROLLERS, PLANNERS, PUSHERS, MissionConfig, run_mission
 from namo_bt.sim.physics import PHYSICS_PRESETS
-from namo_bt.view.attach import add_run_arguments, attach_from_args
+from namo_bt.view.attach import add_run_arguments, attach_from_args, write_groot2_log
 from namo_bt.world_source import PERCEPTION_MODES
 
 
@@ -72,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
         report = run_mission(config)
     finally:
         views.close()
+    write_groot2_log(report)                # tree.btlog next to tree.jsonl, for Groot2's log replay
     print(report.summary())
     print(f"report: {report.files.get('report')}")
     if not report.success:

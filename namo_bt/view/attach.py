@@ -19,6 +19,7 @@ import subprocess
 import sys
 import threading
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from namo_bt.bt.snapshot import SnapshotLogger
@@ -126,6 +127,23 @@ def _start_viewer(views: LiveViews, options: LiveViewOptions, timeout_s: float =
     threading.Thread(target=views.child.stdout.read, daemon=True).start()  # type: ignore[union-attr]
     threading.Thread(target=views.child.stderr.read, daemon=True).start()  # type: ignore[union-attr]
     return line.rsplit(" at ", 1)[1].split()[0]
+
+
+def write_groot2_log(report: Any, stream: Any = None) -> Path | None:
+    """After a run: ``tree.btlog`` (Groot2's replay format) next to the run's ``tree.jsonl``.
+    A problem is a warning line, never a failed run."""
+    from namo_bt.groot2.btlog import write_btlog
+
+    log = (getattr(report, "files", None) or {}).get("tree_log")
+    if not log or not Path(log).is_file():
+        return None
+    out = Path(log).with_suffix(".btlog")
+    try:
+        write_btlog(log, out)
+    except UserError as exc:
+        print(f"[run] warning: no Groot2 log: {exc}", file=stream or sys.stderr, flush=True)
+        return None
+    return out
 
 
 def _port(text: str) -> int:
