@@ -34,6 +34,7 @@ class LiveViewOptions:
     listen: str | None = None            # Zenoh endpoint for remote viewers (None: none)
     robot: str = "namo"
     groot2: int | None = None            # Groot2 monitoring on this port and the next (None: off)
+    mcap: str | None = None              # write the mission as MCAP here (None: off)
 
 
 @dataclass
@@ -47,10 +48,13 @@ class LiveViews:
     publisher: Any = None
     child: subprocess.Popen | None = None  # the `namo-bt view` process serving the page
     groot2: Any = None                     # the Groot2Server
+    mcap: Any = None                       # the McapLogger
 
     def close(self) -> None:
         if self.groot2 is not None:
             self.groot2.close()
+        if self.mcap is not None:
+            self.mcap.close()
         if self.publisher is not None:
             self.publisher.close()
         if self.child is not None:
@@ -67,28 +71,38 @@ class LiveViews:
 def attach_live_views(options: LiveViewOptions, stream: Any = None) -> LiveViews:
     """Start what ``options`` ask for and return the hooks to run with (none when nothing is asked)."""
     views = LiveViews()
-    out = stream or sys.stderr
+    try:
+        _attach(views, options, stream or sys.stderr)
+    except UserError:
+        views.close()
+        raise
+    return views
+
+
+def _attach(views: LiveViews, options: LiveViewOptions, out: Any) -> None:
+    sinks: list[Any] = []
     if options.groot2 is not None:
         from namo_bt.groot2.server import Groot2Server
 
         views.groot2 = Groot2Server(options.groot2)
         views.hooks.append(views.groot2)
         print(f"[run] Groot2 monitor: connect Groot2 to this machine, port {options.groot2}", file=out, flush=True)
-    if options.port is None and options.listen is None:
-        return views
-    try:
+    if options.mcap is not None:
+        from namo_bt.view.mcap_log import McapLogger
+
+        views.mcap = McapLogger(options.mcap)
+        sinks.append(views.mcap)
+    if options.port is not None or options.listen is not None:
         views.endpoint = options.listen or f"tcp/127.0.0.1:{_free_port()}"
         _publish(views, views.endpoint, options.robot)
+        sinks.append(views.publisher)
         if options.listen is not None:
             print(f"[run] snapshots for `namo-bt view {options.listen}`", file=out, flush=True)
         if options.port is not None:
             views.url = _start_viewer(views, options)
             print(f"[run] viewer: {views.url}", file=out, flush=True)
-    except UserError:
-        views.close()
-        raise
-    views.hooks.append(SnapshotLogger([views.publisher]))
-    return views
+    if sinks:
+        views.hooks.append(SnapshotLogger(sinks))
 
 
 def _free_port() -> int:
@@ -162,6 +176,8 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--groot2", nargs="?", type=_port, const=1667, metavar="PORT",
                         help="serve the Groot2 monitoring protocol (BehaviorTree.CPP 4.x) on PORT and PORT+1 "
                              "(default 1667)")
+    parser.add_argument("--mcap", metavar="FILE",
+                        help="also write the mission as MCAP for Foxglove/Lichtblick (scene, poses, tree, log)")
     parser.add_argument("--view-listen", metavar="ENDPOINT",
                         help="publish tree snapshots on a Zenoh session listening at ENDPOINT, for "
                              "`namo-bt view ENDPOINT` on another machine")
@@ -170,4 +186,4 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 def attach_from_args(args: argparse.Namespace) -> LiveViews:
     return attach_live_views(LiveViewOptions(port=getattr(args, "view", None), listen=getattr(args, "view_listen", None),
                                              robot=getattr(args, "robot", "namo"),
-                                             groot2=getattr(args, "groot2", None)))
+                                             groot2=getattr(args, "groot2", None), mcap=getattr(args, "mcap", None)))
