@@ -285,3 +285,19 @@ def test_pending_ticks_are_published_when_the_tree_stops_ticking():
     finally:
         viewer.close()
         session.close()
+
+
+def test_run_view_on_a_port_in_use_exits_2_before_the_mission(tmp_path):
+    busy = socket.socket()
+    busy.bind(("127.0.0.1", 0))
+    busy.listen()
+    try:
+        proc = namo_bt("run", "tests/data/mission_tiny.yaml", "--view", str(busy.getsockname()[1]),
+                       "--out", str(tmp_path / "out"), "-q")
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 2
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and "the viewer did not start" in lines[0] and "cannot serve" in lines[0], err
+        assert not (tmp_path / "out").exists()                 # nothing was run
+    finally:
+        busy.close()
