@@ -17,7 +17,7 @@ import msgpack
 import pytest
 import zmq
 from mission_helpers import namo_bt
-from test_view_server import _namo_mission
+from view_helpers import namo_mission
 
 from namo_bt.errors import UserError
 from namo_bt.groot2.server import Groot2Server
@@ -68,7 +68,7 @@ class Client:
 def served():
     port = _free_pair()
     server = Groot2Server(port)
-    m = _namo_mission([server], push_ticks=30)
+    m = namo_mission([server], push_ticks=30)
     ctx = zmq.Context()
     yield server, m, ctx, port
     ctx.destroy(linger=0)

@@ -9,7 +9,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 from mission_helpers import namo_bt
-from test_view_server import _namo_mission
+from view_helpers import namo_mission
 
 from namo_bt.bt.loader import load_tree
 from namo_bt.bt.snapshot import JsonlSink, SnapshotLogger, read_log, replay_states
@@ -35,7 +35,7 @@ def _read_filelogger2(data: bytes) -> tuple[str, int, list[tuple[int, int, int]]
 def logged(tmp_path):
     path = tmp_path / "tree.jsonl"
     sink = JsonlSink(path)
-    m = _namo_mission([SnapshotLogger([sink])])
+    m = namo_mission([SnapshotLogger([sink])])
     assert m.run().status == "SUCCESS"
     sink.close()
     return path

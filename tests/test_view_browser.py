@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from browser import Browser, require_chromium
 from mission_helpers import TINY, namo_bt
-from test_view_server import _namo_mission
+from view_helpers import namo_mission
 
 from namo_bt.bt.snapshot import read_log, replay_states
 from namo_bt.view.attach import LiveViewOptions, attach_live_views
@@ -178,7 +178,7 @@ def test_live_mission_over_zenoh_is_caught_up_and_followed(chromium):
     views = attach_live_views(LiveViewOptions(listen=endpoint))
     viewer = None
     try:
-        m = _namo_mission(views.hooks, push_ticks=60)
+        m = namo_mission(views.hooks, push_ticks=60)
         for _ in range(8):                         # the mission runs before any viewer exists
             m.executive.tick()
         viewer = namo_bt("view", endpoint, "--port", "0", "--timeout", "20")

@@ -12,14 +12,12 @@ import threading
 import time
 import urllib.error
 import urllib.request
-from dataclasses import dataclass, field
 
 import pytest
 from mission_helpers import namo_bt
-from tree_helpers import mission
+from view_helpers import namo_mission
 
 from namo_bt.bt.publish import ZenohSnapshotPublisher
-from namo_bt.bt.service import ScriptedPlanningService
 from namo_bt.bt.snapshot import JsonlSink, SnapshotLogger, merge_tick, read_log, replay_states
 from namo_bt.errors import UserError
 from namo_bt.view.server import ViewServer
@@ -33,28 +31,11 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@dataclass
-class Relocation:
-    """What the scripted skills read of a relocation (a dataclass, so the snapshot logs its fields)."""
-
-    obstacle: str
-    target: list[float] = field(default_factory=lambda: [2.0, 1.0, 0.0])
-    push_path: list[list[float]] = field(default_factory=lambda: [[1.0, 1.0, 0.0], [2.0, 1.0, 0.0]])
-    modes: list[tuple[str, str]] = field(default_factory=lambda: [("back", "C")])
-    approach_pose: None = None
-
-
-def _namo_mission(hooks: list, push_ticks: int = 6):
-    """The mission tree, NAMO strategy with one relocation whose Push runs ``push_ticks`` ticks."""
-    planning = ScriptedPlanningService(strategies=["namo"], blockers=["o1"], relocations=[[Relocation("o1")]])
-    return mission(planning, script={"Push": ["R" * push_ticks + "S"]}, hooks=hooks)
-
-
 @pytest.fixture
 def recorded(tmp_path):
     path = tmp_path / "tree.jsonl"
     sink = JsonlSink(path)
-    m = _namo_mission([SnapshotLogger([sink])])
+    m = namo_mission([SnapshotLogger([sink])])
     assert m.run().status == "SUCCESS"
     sink.close()
     return path
@@ -240,7 +221,7 @@ def test_zenoh_publisher_rate_limits_and_answers_the_latest_state():
     try:
         now = [0.0]
         publisher = ZenohSnapshotPublisher(session, "namo", min_interval_s=1.0, clock=lambda: now[0])
-        m = _namo_mission([SnapshotLogger([publisher])], push_ticks=20)
+        m = namo_mission([SnapshotLogger([publisher])], push_ticks=20)
         assert m.run().status == "SUCCESS"
         # the clock never moved: only the header and, when the root finished, every tick merged into one
         assert publisher.puts == 2 and m.executive.ticks > 20

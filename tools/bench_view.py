@@ -5,7 +5,8 @@ The mission tree (trees/mission.xml) runs with instant scripted skills, as in be
 logs to a JSONL file (as `namo-bt run` does); the viewer adds its hook (a second SnapshotLogger feeding
 the store) and the HTTP server. "Pollers" are HTTP clients in their own processes that ask like the page
 does, without drawing anything: the server's own cost. Tabs long-poll the server and redraw the page, competing for the same
-CPU cores as the executive, so on a small machine the figure includes the browser's own load.
+CPU cores as the executive, so on a small machine the figure includes the browser's own load. The tabs
+are tabs of one headless Chromium; the latency is measured in the first.
 Latency: ticks are spaced ``--latency-gap`` apart; the page notes when each new tick was drawn.
 
     .venv/bin/python tools/bench_view.py [--ticks N] [--repeats R]
@@ -78,11 +79,12 @@ def run_case(tabs: int | None, ticks: int, log_dir: str, chromium: str | None,
             sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))   # the tests' CDP driver
             from browser import Browser
 
-            browsers = [Browser(chromium) for _ in range(tabs)]
+            browsers = [Browser(chromium)]          # one browser, ``tabs`` tabs (as a person would open them)
             ex.tick()
-            for b in browsers:
-                b.open(views.url)
-                b.wait_for("document.body.dataset.loaded === '1'", timeout=60)
+            browsers[0].open(views.url)
+            browsers[0].wait_for("document.body.dataset.loaded === '1'", timeout=60)
+            for _ in range(tabs - 1):
+                browsers[0].call("Target.createTarget", url=views.url, background=True)   # the measured tab stays in front
         us = tick_us(ex, ticks)
         latencies = latency_ms(ex, browsers[0]) if browsers else []
     finally:
