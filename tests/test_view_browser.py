@@ -155,7 +155,7 @@ def test_recorded_run_loads_with_every_node_at_a_chosen_tick(live_run, chromium,
             robot = json.loads(browser.eval("JSON.stringify(document.querySelector('.robot-live').dataset)"))
             assert (float(robot["x"]), float(robot["y"])) == pytest.approx(tuple(world["robot"][:2]), abs=1e-3)
             assert browser.eval("document.querySelectorAll('#timeline li').length") >= 3
-            _keep(browser, "viewer.png", tmp_path)
+            _keep(browser, "viewer.png", tmp_path, "body")             # the whole page, timeline included
             _keep(browser, "viewer_map.png", tmp_path, "#map-panel")
             # scrub to the end: the whole tree succeeded
             browser.eval("const s = document.getElementById('scrubber'); s.value = s.max; "

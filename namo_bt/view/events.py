@@ -55,15 +55,15 @@ def _bb_events(prev: dict[str, Any], bb: dict[str, Any]) -> list[tuple[EventKind
     if "plan" in bb and bb["plan"] is not None:
         out.append((EventKind.PLAN, plan_text(bb["plan"])))
     if isinstance(bb.get("replans"), int) and bb["replans"] > (prev.get("replans") or 0):
-        out.append((EventKind.REPLAN, f"replan #{bb['replans']}"))
+        out.append((EventKind.REPLAN, f"#{bb['replans']}"))
     rel = bb.get("relocation")
     if isinstance(rel, dict):
         out.append((EventKind.RELOCATE, f"{rel.get('obstacle', '?')} to {_pose(rel.get('target'))}"))
     mode = contact_mode(bb.get("contact_mode"))
     if mode is not None and mode != contact_mode(prev.get("contact_mode")):
-        out.append((EventKind.CONTACT, f"contact {mode.get('face', '?')} face, anchor {mode.get('anchor', '?')}"))
+        out.append((EventKind.CONTACT, f"{mode['face']} face, anchor {mode['anchor']}"))
     if isinstance(bb.get("llm_calls"), int) and bb["llm_calls"] > (prev.get("llm_calls") or 0):
-        out.append((EventKind.LLM, f"LLM call #{bb['llm_calls']}"))
+        out.append((EventKind.LLM, f"call #{bb['llm_calls']}"))
     return out
 
 
