@@ -101,8 +101,23 @@ def _attach(views: LiveViews, options: LiveViewOptions, out: Any) -> None:
         if options.port is not None:
             views.url = _start_viewer(views, options)
             print(f"[run] viewer: {views.url}", file=out, flush=True)
+            _open_in_browser(views.url)
     if sinks:
         views.hooks.append(SnapshotLogger(sinks))
+
+
+def _open_in_browser(url: str) -> None:
+    """Open the page in the desktop's browser, only on an interactive desktop session (never a text-mode
+    browser in the terminal, never in CI)."""
+    import os
+    import webbrowser
+
+    desktop = sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if desktop and sys.stdout.isatty():
+        try:
+            webbrowser.open(url, new=2)
+        except webbrowser.Error:
+            pass
 
 
 def _free_port() -> int:
