@@ -11,6 +11,7 @@ from __future__ import annotations
 import socket
 import struct
 import threading
+import time
 import xml.etree.ElementTree as ET
 
 import msgpack
@@ -225,3 +226,37 @@ def test_port_in_use_is_a_user_error_and_exit_2(tmp_path):
         assert len(err.strip().splitlines()) == 1 and "cannot bind" in err
     finally:
         busy.close()
+
+
+def test_groot2_follows_a_real_mission_run(tmp_path):
+    """`namo-bt run TINY --groot2 PORT` (PyBullet backend): a client sees the push RUNNING, then SUCCESS."""
+    port = _free_pair()
+    proc = namo_bt("run", "tests/data/mission_tiny.yaml", "--groot2", str(port), "--out", str(tmp_path / "o"),
+                   "--no-pictures", "-q")
+    ctx = zmq.Context()
+    try:
+        client = Client(ctx, port)
+        xml = None
+        while xml is None and proc.poll() is None:             # the tree is there from the first tick on
+            reply = client.raw([struct.pack("<BBI", 2, ord("T"), 1)])
+            if reply[0] != b"error":
+                xml = reply[1].decode()
+        assert xml is not None
+        table, _ = _uid_table(xml)
+        push = next(uid for uid, (tag, name) in table.items() if name == "Push")
+        seen = []
+        while proc.poll() is None:
+            try:
+                _, (payload,) = client.request("S")
+            except zmq.Again:                                  # the run ended and closed the server
+                break
+            seen.append(_statuses(payload)[push])
+            time.sleep(0.02)                                   # about Groot2's polling rate
+        assert proc.wait(timeout=120) == 0
+        assert 1 in seen and seen[seen.index(1):].count(2) > 0    # RUNNING, later SUCCESS
+        assert (tmp_path / "o" / "tree.btlog").stat().st_size > 1000
+    finally:
+        ctx.destroy(linger=0)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
