@@ -35,6 +35,7 @@ class LiveViewOptions:
     robot: str = "namo"
     groot2: int | None = None            # Groot2 monitoring on this port and the next (None: off)
     mcap: str | None = None              # write the mission as MCAP here (None: off)
+    foxglove: int | None = None          # live Foxglove WebSocket server on this port (None: off)
 
 
 @dataclass
@@ -48,7 +49,7 @@ class LiveViews:
     publisher: Any = None
     child: subprocess.Popen | None = None  # the `namo-bt view` process serving the page
     groot2: Any = None                     # the Groot2Server
-    mcap: Any = None                       # the McapLogger
+    mcap: Any = None                       # the FoxgloveStream (MCAP file and/or live Foxglove server)
 
     def close(self) -> None:
         if self.groot2 is not None:
@@ -87,10 +88,16 @@ def _attach(views: LiveViews, options: LiveViewOptions, out: Any) -> None:
         views.groot2 = Groot2Server(options.groot2)
         views.hooks.append(views.groot2)
         print(f"[run] Groot2 monitor: connect Groot2 to this machine, port {options.groot2}", file=out, flush=True)
-    if options.mcap is not None:
-        from namo_bt.view.mcap_log import McapLogger
+    if options.mcap is not None or options.foxglove is not None:
+        from namo_bt.view.mcap_log import FoxgloveLiveOutput, FoxgloveStream, McapOutput
 
-        views.mcap = McapLogger(options.mcap)
+        views.mcap = FoxgloveStream([])
+        if options.mcap is not None:
+            views.mcap.outputs.append(McapOutput(options.mcap))
+        if options.foxglove is not None:
+            live = FoxgloveLiveOutput(options.foxglove)
+            views.mcap.outputs.append(live)
+            print(f"[run] Foxglove: open ws://127.0.0.1:{live.port} in Foxglove/Lichtblick", file=out, flush=True)
         sinks.append(views.mcap)
     if options.port is not None or options.listen is not None:
         views.endpoint = options.listen or f"tcp/127.0.0.1:{_free_port()}"
@@ -193,6 +200,8 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default 1667)")
     parser.add_argument("--mcap", metavar="FILE",
                         help="also write the mission as MCAP for Foxglove/Lichtblick (scene, poses, tree, log)")
+    parser.add_argument("--foxglove", nargs="?", type=_port, const=8766, metavar="PORT",
+                        help="serve the mission live to Foxglove/Lichtblick on a WebSocket server (default 8766)")
     parser.add_argument("--view-listen", metavar="ENDPOINT",
                         help="publish tree snapshots on a Zenoh session listening at ENDPOINT, for "
                              "`namo-bt view ENDPOINT` on another machine")
@@ -201,4 +210,5 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 def attach_from_args(args: argparse.Namespace) -> LiveViews:
     return attach_live_views(LiveViewOptions(port=getattr(args, "view", None), listen=getattr(args, "view_listen", None),
                                              robot=getattr(args, "robot", "namo"),
-                                             groot2=getattr(args, "groot2", None), mcap=getattr(args, "mcap", None)))
+                                             groot2=getattr(args, "groot2", None), mcap=getattr(args, "mcap", None),
+                                             foxglove=getattr(args, "foxglove", None)))

@@ -1,5 +1,6 @@
-"""`namo-bt run --mcap FILE`: the mission as an MCAP file for Foxglove or Lichtblick (3-D view, plots,
-state transitions), written with the ``mcap`` package.
+"""`namo-bt run --mcap FILE` / `--foxglove [PORT]`: the mission for Foxglove or Lichtblick (3-D view,
+plots, state transitions), as an MCAP file (the ``mcap`` package) and/or live on a Foxglove WebSocket
+server (the official ``foxglove-sdk``). Both carry the same messages.
 
 Channels (JSON message encoding, ``jsonschema`` schemas; log time = mission time in ns):
 
@@ -80,8 +81,8 @@ def _entity(t: float, ident: str, cubes: list[dict]) -> dict:
             "frame_locked": False, "cubes": cubes}
 
 
-class McapLogger:
-    """A snapshot-record sink (use inside a SnapshotLogger) writing the MCAP file; ``close()`` finishes it."""
+class McapOutput:
+    """Messages into an MCAP file (``close()`` writes the summary)."""
 
     def __init__(self, path: str | Path):
         from mcap.writer import Writer
@@ -94,10 +95,53 @@ class McapLogger:
         self.writer = Writer(self.stream)
         self.writer.start(profile="", library="namo-bt")
         self.channels: dict[str, int] = {}
+        self.sequence: dict[str, int] = dict.fromkeys(TOPICS, 0)
         for topic, name in TOPICS.items():
             schema = self.writer.register_schema(name=name, encoding="jsonschema",
                                                  data=json.dumps(SCHEMAS[name]).encode())
             self.channels[topic] = self.writer.register_channel(topic=topic, message_encoding="json", schema_id=schema)
+
+    def write(self, topic: str, ns: int, data: bytes) -> None:
+        self.writer.add_message(self.channels[topic], log_time=ns, publish_time=ns, data=data,
+                                sequence=self.sequence[topic])
+        self.sequence[topic] += 1
+
+    def close(self) -> None:
+        self.writer.finish()
+        self.stream.close()
+
+
+class FoxgloveLiveOutput:
+    """Messages on a live Foxglove WebSocket server (foxglove-sdk), in a context of its own."""
+
+    def __init__(self, port: int, host: str = "127.0.0.1"):
+        import foxglove
+
+        self.context = foxglove.Context()
+        try:
+            self.server = foxglove.start_server(name="namo-bt", host=host, port=port, context=self.context)
+        except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types
+            raise UserError(f"--foxglove {port}: cannot start the Foxglove server ({exc})") from None
+        self.port = self.server.port
+        self.channels = {
+            topic: foxglove.Channel(topic, message_encoding="json", context=self.context,
+                                    schema=foxglove.Schema(name=name, encoding="jsonschema",
+                                                           data=json.dumps(SCHEMAS[name]).encode()))
+            for topic, name in TOPICS.items()}
+
+    def write(self, topic: str, ns: int, data: bytes) -> None:
+        self.channels[topic].log(data, log_time=ns)
+
+    def close(self) -> None:
+        self.server.stop()
+
+
+class FoxgloveStream:
+    """A snapshot-record sink (use inside a SnapshotLogger) turning records into the channels' messages
+    for each output (:class:`McapOutput`, :class:`FoxgloveLiveOutput`); ``close()`` closes them."""
+
+    def __init__(self, outputs: list[Any]):
+        self.outputs = outputs
         self.scene: dict[str, Any] | None = None
         self.events = EventDeriver()
         self.count = 0
@@ -109,8 +153,9 @@ class McapLogger:
         t = max(t, self.last_t)                            # log times never go back
         self.last_t = t
         ns = int(round(t * 1e9))
-        self.writer.add_message(self.channels[topic], log_time=ns, publish_time=ns,
-                                data=json.dumps(message, separators=(",", ":")).encode(), sequence=self.messages[topic])
+        data = json.dumps(message, separators=(",", ":")).encode()
+        for output in self.outputs:
+            output.write(topic, ns, data)
         self.messages[topic] += 1
 
     def __call__(self, record: dict[str, Any]) -> None:
@@ -165,5 +210,5 @@ class McapLogger:
                 "translation": {"x": pose[0], "y": pose[1], "z": 0.0}, "rotation": _quat(math.radians(pose[2]))}
 
     def close(self) -> None:
-        self.writer.finish()
-        self.stream.close()
+        for output in self.outputs:
+            output.close()
