@@ -7,6 +7,8 @@ change, ``e`` to the next event (plan, replan, contact switch, failure, LLM call
 
 The time column is backend (simulated) time, the clock of the report and of the status line; logs from
 before it was recorded show the mission clock instead.
+
+A Groot2 ``.btlog`` (written next to it by `namo-bt run`) prints its transitions and final tree.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ SHORT = {"SUCCESS": "S", "FAILURE": "F", "RUNNING": "R", "INVALID": "I"}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("log", metavar="LOG", help="snapshot log (tree.jsonl of a run directory)")
+    parser.add_argument("log", metavar="LOG", help="snapshot log (tree.jsonl of a run directory) or Groot2 log (.btlog)")
     parser.add_argument("--step", action="store_true",
                         help="walk the log: Enter = next change, e = next event, q = quit")
     parser.add_argument("--all", action="store_true", help="print every tick, also those where nothing changed")
@@ -153,6 +155,11 @@ def _step(args: argparse.Namespace, header: dict, states: list[ReplayState]) -> 
 
 
 def run(args: argparse.Namespace) -> int:
+    if str(args.log).endswith(".btlog"):
+        from namo_bt.groot2.btlog import read_btlog, replay_text
+
+        print(replay_text(read_btlog(args.log), args.ascii))
+        return 0
     header, ticks = read_log(args.log)
     states = list(replay_states(header, ticks))
     if not states:

@@ -2,7 +2,8 @@
 
 Starts the embedded PyBullet backend as a child process on loopback Zenoh (lock-step unless
 ``--realtime``) or uses ``--connect ENDPOINT``; writes ``report.json``, ``plan.png``, ``run.png``,
-``run.gif``, ``tree.jsonl`` (replay with `namo-bt replay`) and ``trajectory.json`` into ``--out``.
+``run.gif``, ``tree.jsonl`` (replay with `namo-bt replay` or `namo-bt view`), ``tree.btlog`` (Groot2's
+replay format) and ``trajectory.json`` into ``--out``.
 Exit codes: 0 mission succeeded, 1 mission failed or stopped by --timeout / --sim-timeout (status LIMIT;
 reason printed and in the report), 2 bad input or backend unreachable, 130 / 143 stopped by Ctrl-C /
 SIGTERM (partial report written).
@@ -18,6 +19,7 @@ from namo_bt.cli.tree import add_substitution_arguments, substitution_from_args
 from namo_bt.mission import CONTROLLERS, PLANNERS, PUSHERS, Mission, MissionConfig
 from namo_bt.report import executed_plan_index
 from namo_bt.sim.physics import PHYSICS_PRESETS
+from namo_bt.view.attach import add_run_arguments, attach_from_args, write_groot2_log
 from namo_bt.world_source import PERCEPTION_MODES
 
 
@@ -69,6 +71,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     talk.add_argument("--verbose", "-v", action="store_true", help="show the live tree view instead of the status line")
     talk.add_argument("--quiet", "-q", action="store_true", help="no progress output, only the summary")
     add_substitution_arguments(parser)
+    add_run_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -81,8 +84,14 @@ def run(args: argparse.Namespace) -> int:
         pictures=not args.no_pictures, animation=not (args.no_pictures or args.no_gif),
         tree=args.tree, main_tree=args.main_tree, dry_run=args.dry_run, force=args.force,
     )
+    views = attach_from_args(args)          # --view / --view-listen: live viewers of this mission
+    config.hooks += views.hooks
     mission = Mission(config)
-    report = mission.run()
+    try:
+        report = mission.run()
+    finally:
+        views.close()
+    write_groot2_log(report)                # tree.btlog next to tree.jsonl, for Groot2's log replay
     plans = list(getattr(mission.planning, "plans", []) or [])
     executed = executed_plan_index(plans)
     if executed is not None:       # the same table `namo-bt plan SCENE` prints, for the plan that was executed
