@@ -34,6 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "settings every published figure was measured on) or faithful (contact ERP 0.4, "
                              "rigid-body boxes: closer to a converged reference and cheaper; "
                              "tools/bench_physics.py)")
+    parser.add_argument("--ros2", nargs="?", const="", metavar="FILE",
+                        help="also serve the world as a ROS 2 robot over rmw_zenoh (robot file FILE, default: the "
+                             "built-in one; implies --realtime at the file's control rate)")
     parser.add_argument("--quiet", action="store_true", help="log warnings only")
 
 
@@ -58,6 +61,12 @@ def run(args: argparse.Namespace) -> int:
 
     from namo_bt.sim.server import BackendServer, ServerOptions
 
+    rf = None
+    if args.ros2 is not None:
+        from namo_bt.transport.ros2.launch import robot_file_for_sim
+
+        rf = robot_file_for_sim(args.ros2)
+        args.realtime, args.control_hz = True, rf.control_hz
     opts = ServerOptions(robot=args.robot, listen=args.listen, realtime=args.realtime,
                          control_period=1.0 / args.control_hz, command_timeout=args.command_timeout,
                          seed=args.seed, gui=args.gui, poll_s=args.poll_ms / 1e3,
@@ -68,6 +77,11 @@ def run(args: argparse.Namespace) -> int:
     except Exception as exc:  # zenoh.ZError: port in use, bad endpoint
         server.close()
         raise UserError(f"cannot listen on {args.listen}: {exc}") from None
+    adapter = None
+    if rf is not None:
+        from namo_bt.transport.ros2.launch import attach_robot_adapter
+
+        adapter = attach_robot_adapter(server, rf)
 
     def on_signal(signum, _frame):
         server.stop()
@@ -80,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         server.serve()
     finally:
+        if adapter is not None:
+            adapter.close()
         server.close()
     print("namo-bt sim: stopped", file=sys.stderr)
     return 0
