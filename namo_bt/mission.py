@@ -54,6 +54,7 @@ class MissionConfig:
     out_dir: Path | None = None               # default runs/<scene>-<timestamp>/
     report_path: Path | None = None           # default <out_dir>/report.json
     connect: str | None = None                # ENDPOINT of a running backend; None: spawn one
+    ros2: str | None = None                   # robot file of the ROS 2 link ("" = default robot); None: native
     realtime: bool = False                    # spawned backend in real time instead of lock-step
     physics: str = "default"                  # physics preset of the spawned backend (namo_bt.sim.physics)
     controller: str = "analytic"
@@ -337,7 +338,11 @@ class Mission:
         from namo_bt.transport.spawn import spawn_backend
 
         c = self.config
-        if c.connect:
+        if c.ros2 is not None:   # a ROS 2 robot over rmw_zenoh (or a simulator started as one)
+            from namo_bt.transport.ros2.launch import start_ros2_backend
+
+            self.backend, self.client, info = start_ros2_backend(c.ros2, c.connect, scene, c.seed, c.robot)
+        elif c.connect:
             self.client = BackendClient.connect(c.connect, c.robot)
             info = self.client.require_backend(timeout=c.connect_timeout_s)
             if info.kind == "sim":

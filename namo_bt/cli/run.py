@@ -27,6 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR", help="output directory (default runs/<scene>-<timestamp>/)")
     parser.add_argument("--connect", metavar="ENDPOINT",
                         help="use the backend running at ENDPOINT (e.g. tcp/127.0.0.1:7447) instead of starting one")
+    parser.add_argument("--ros2", nargs="?", const="", metavar="FILE",
+                        help="drive a ROS 2 robot over rmw_zenoh, mapped by robot file FILE (default: the built-in "
+                             "one); with --connect the robot's router, else a simulator started with --ros2")
     parser.add_argument("--realtime", action="store_true", help="run the started simulator in real time (default lock-step)")
     parser.add_argument("--controller", choices=CONTROLLERS, default="analytic",
                         help="whole-body controller of the pushing skills (default analytic)")
@@ -58,7 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     config = MissionConfig(
         scene=args.scene, out_dir=Path(args.out) if args.out else None,
-        report_path=Path(args.report) if args.report else None, connect=args.connect, realtime=args.realtime, physics=args.physics,
+        report_path=Path(args.report) if args.report else None, connect=args.connect, ros2=args.ros2, realtime=args.realtime, physics=args.physics,
         controller=args.controller, pusher=args.pusher, plan_pusher=args.plan_pusher, hypothesis=args.hypothesis, perception=args.perception, planner=args.planner, seed=args.seed,
         substitution=substitution_from_args(args), dependency_expansion=not args.no_dependency_expansion,
         timeout_s=args.timeout, robot=args.robot, quiet=args.quiet, verbose=args.verbose,
