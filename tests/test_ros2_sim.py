@@ -1,0 +1,119 @@
+"""`namo-bt sim --ros2` driven through the ROS 2 link: base, arm, e-stop, camera, liveliness, and whole
+missions (same outcome as over the native protocol; the robot killed mid-mission fails cleanly).
+
+Real components: the PyBullet simulator in its own process serving the default robot file in real time,
+the executive's :class:`Ros2Client` on a real Zenoh session over loopback.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from mission_helpers import TINY
+
+from namo_bt.mission import Mission, MissionConfig
+from namo_bt.transport.client import BackendError
+from namo_bt.transport.messages import Command
+from namo_bt.transport.ros2.client import Ros2Client
+from namo_bt.transport.ros2.names import EntityKind
+from namo_bt.transport.ros2.robot_file import load_robot_file
+from namo_bt.transport.spawn import spawn_backend
+
+
+def drive(client: Ros2Client, cmd: Command, seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        client.send_command(cmd)
+        time.sleep(0.02)
+
+
+def test_sim_serves_a_ros2_robot_that_the_link_drives():
+    rf = load_robot_file()
+    with spawn_backend("paper-scene-1", realtime=True, extra_args=("--ros2", "", "--quiet")) as sim:
+        client = Ros2Client.connect(sim.endpoint, rf, ("o1", "o2"))
+        try:
+            info = client.require_backend(timeout=10)
+            assert info.kind == "robot" and info.mode == "realtime" and info.objects == ("o1", "o2")
+            nodes = {t.node for t in client.graph.nodes()}
+            assert {"namo_sim_robot", "namo_bt_executive"} <= nodes        # what `ros2 node list` shows
+            odom_pubs = client.graph.endpoints("/odom", EntityKind.PUBLISHER)
+            assert [t.node for t in odom_pubs] == ["namo_sim_robot"]
+            assert odom_pubs[0].type_name == "nav_msgs::msg::dds_::Odometry_"
+
+            s0 = client.wait_for_state()
+            assert s0.base.x == pytest.approx(1.5, abs=0.02) and s0.base.y == pytest.approx(4.5, abs=0.02)
+            assert s0.tcp[0] > s0.base.x + 0.2                            # pusher pad ahead of the base (TF)
+            assert set(client.object_poses()) == {"o1", "o2"}
+            assert client.object_poses()["o1"].position[0] == pytest.approx(4.5, abs=0.02)
+
+            drive(client, Command(0.2, 0.2), 1.0)                          # 0.2 m/s for 1 s
+            s1 = client.wait_for_state()
+            assert 0.1 < s1.base.x - s0.base.x < 0.3 and abs(s1.base.y - s0.base.y) < 0.02
+            assert s1.velocity[0] == pytest.approx(0.2, abs=0.06)
+
+            arm = list(s1.arm_q)
+            arm[0] = 0.3
+            client.send_command(Command(0.0, 0.0, arm=tuple(arm)))
+            drive(client, Command(0.0, 0.0), 1.0)
+            assert client.wait_for_state().arm_q[0] == pytest.approx(0.3, abs=0.05)
+
+            client.estop(True)                                             # std_msgs/Bool true
+            drive(client, Command(0.3, 0.3), 0.6)                          # refused while engaged
+            s2 = client.wait_for_state()
+            assert abs(s2.velocity[0]) < 0.02 and s2.estop and s2.tracks_cmd == (0.0, 0.0)
+            client.estop(False)
+
+            img = client.request_image(timeout=10)
+            assert (img.width, img.height) == (640, 480) and img.intrinsics[0] > 100
+            assert img.array().std() > 1.0                                 # a rendered scene, not a blank
+            cam_z = img.T_wc[2][3]
+            assert 0.3 < cam_z < 2.0                                      # camera above the floor (TF)
+
+            sim.kill()                                                     # the robot dies
+            t0 = time.monotonic()
+            while client.alive and time.monotonic() - t0 < 3.0:
+                time.sleep(0.01)
+            assert not client.alive
+            time.sleep(0.6)
+            with pytest.raises(BackendError, match="silent"):
+                client.wait_for_state()
+        finally:
+            client.close()
+
+
+def _mission(tmp_path, name: str, **kw) -> Mission:
+    return Mission(MissionConfig(scene=TINY, out_dir=tmp_path / name, quiet=True, pictures=False, animation=False,
+                                 timeout_s=240, **kw))
+
+
+@pytest.mark.slow
+def test_mission_over_ros2_has_the_native_outcome(tmp_path):
+    native = _mission(tmp_path, "native").run()
+    ros2 = _mission(tmp_path, "ros2", ros2="").run()
+    assert native.success, native.reason
+    assert ros2.success, ros2.reason
+    assert ros2.exit_code == native.exit_code == 0
+    n, r = native.hypothesis, ros2.hypothesis
+    assert r["label"] == n["label"] and r["blockers"] == n["blockers"]
+    assert [x["obstacle"] for x in r["relocations"]] == [x["obstacle"] for x in n["relocations"]]
+    assert ros2.plan_history == native.plan_history
+
+
+@pytest.mark.slow
+def test_robot_killed_mid_mission_over_ros2_fails_cleanly(tmp_path):
+    holder: dict = {}
+
+    def kill_when_moving(executive):
+        mission = holder["mission"]
+        if mission.sim_time() > 2.0 and mission.backend.running():
+            holder["killed_at"] = time.monotonic()
+            mission.backend.kill()
+
+    mission = _mission(tmp_path, "killed", ros2="", hooks=[kill_when_moving])
+    holder["mission"] = mission
+    report = mission.run()
+    assert "killed_at" in holder
+    assert time.monotonic() - holder["killed_at"] < 20.0
+    assert not report.success and report.exit_code == 1 and report.status == "FAILURE"
+    assert "backend lost" in report.reason
