@@ -117,3 +117,18 @@ def test_robot_killed_mid_mission_over_ros2_fails_cleanly(tmp_path):
     assert time.monotonic() - holder["killed_at"] < 20.0
     assert not report.success and report.exit_code == 1 and report.status == "FAILURE"
     assert "backend lost" in report.reason
+
+
+def test_conformance_ros2_mode_passes_against_sim():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    tool = Path(__file__).resolve().parents[1] / "tools" / "backend_conformance.py"
+    with spawn_backend("paper-scene-1", realtime=True, extra_args=("--ros2", "", "--quiet")) as sim:
+        proc = subprocess.run([sys.executable, str(tool), sim.endpoint, "--ros2", "--boxes", "o1,o2", "--timeout", "15"],
+                              capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = proc.stdout.splitlines()
+    for check in ("graph", "state_stream", "tf", "drive", "arm", "estop", "command_timeout", "camera", "boxes"):
+        assert any(line.startswith("PASS") and f" {check} " in line for line in lines), proc.stdout

@@ -1,6 +1,7 @@
 """Check a running backend (simulator or real-robot bridge) against the namo-bt Zenoh protocol.
 
 Usage: python tools/backend_conformance.py tcp/127.0.0.1:7447 [--robot namo]
+       python tools/backend_conformance.py tcp/127.0.0.1:7447 --ros2 [ROBOT.yaml] [--boxes o1,o2]   (ROS 2 mode)
 Prints PASS/FAIL/SKIP per check; exits 1 if any check fails.
 """
 
@@ -17,9 +18,19 @@ def main() -> int:
     ap.add_argument("endpoint", help="Zenoh endpoint of the backend, e.g. tcp/127.0.0.1:7447")
     ap.add_argument("--robot", default="namo")
     ap.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the backend")
+    ap.add_argument("--ros2", nargs="?", const="", metavar="FILE",
+                    help="check a ROS 2 robot over rmw_zenoh against robot file FILE (default: the built-in one)")
+    ap.add_argument("--boxes", default="", help="ROS 2 mode: comma-separated box ids of the PoseArray")
     args = ap.parse_args()
     try:
-        results = run_conformance(args.endpoint, args.robot, args.timeout)
+        if args.ros2 is not None:
+            from namo_bt.transport.ros2.conformance import run_ros2_conformance
+            from namo_bt.transport.ros2.robot_file import load_robot_file
+
+            boxes = tuple(b for b in args.boxes.split(",") if b)
+            results = run_ros2_conformance(args.endpoint, load_robot_file(args.ros2 or None), boxes, args.timeout)
+        else:
+            results = run_conformance(args.endpoint, args.robot, args.timeout)
     except ValueError as exc:
         print(f"backend_conformance: error: {exc}", file=sys.stderr)
         return 2
