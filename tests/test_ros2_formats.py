@@ -208,3 +208,84 @@ def test_liveliness_tokens_of_the_executive(tap_and_client):
     assert subs["%odom"][10] == "nav_msgs::msg::dds_::Odometry_"
     entity_ids = [p[4] for p in by_kind["MP"] + by_kind["MS"]]
     assert len(set(entity_ids)) == len(entity_ids) and all(p[3] == "0" for p in by_kind["MP"] + by_kind["MS"])
+
+
+def _robot_file(tmp_path, **changes):
+    import yaml
+
+    from namo_bt.transport.ros2.robot_file import DEFAULT_ROBOT
+
+    data = yaml.safe_load(DEFAULT_ROBOT.read_text())
+    for path, value in changes.items():
+        node = data
+        *parents, leaf = path.split("__")
+        for p in parents:
+            node = node[p]
+        node[leaf] = value
+    p = tmp_path / "robot.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def test_bridge_flavour_uses_plain_topic_keys_without_attachments(tmp_path):
+    rf = load_robot_file(_robot_file(tmp_path, flavour="ros2dds_bridge", namespace="/robot1"))
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    tap = _Tap(endpoint)
+    got: list[tuple[str, bytes, bytes | None]] = []
+    bridge_sub = tap.session.declare_subscriber("robot1/**", lambda s: got.append(
+        (str(s.key_expr), s.payload.to_bytes(), s.attachment.to_bytes() if s.attachment is not None else None)))
+    client = Ros2Client.connect(endpoint, rf, ("o1",), mode="client")
+    try:
+        time.sleep(0.3)
+        assert not client.alive
+        ros = get_typestore(Stores.ROS2_JAZZY)
+        odom = msgtypes.make("nav_msgs/msg/Odometry", header={"frame_id": "odom"},
+                             pose={"pose": {"position": {"x": 1.5}, "orientation": {"w": 1.0}}})
+        tap.session.put("robot1/odom", bytes(ros.serialize_cdr(odom, "nav_msgs/msg/Odometry")))
+        assert tap.wait(lambda: client.latest_state() is not None)
+        assert client.latest_state().base.x == pytest.approx(1.5) and client.alive
+        client.send_command(Command(0.1, 0.1))
+        assert tap.wait(lambda: [g for g in got if g[0] == "robot1/cmd_vel"])
+        key, payload, att = next(g for g in got if g[0] == "robot1/cmd_vel")
+        assert att is None
+        assert ros.deserialize_cdr(payload, "geometry_msgs/msg/Twist").linear.x == pytest.approx(0.1)
+        assert not [t for t in tap.tokens if str(client.session.info.zid()) in t]    # no rmw_zenoh tokens
+    finally:
+        client.close()
+        bridge_sub.undeclare()
+        tap.close()
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"base__cmd_vel__type": "geometry_msgs/msg/Pose"}, "'cmd_vel': type geometry_msgs/msg/Pose is not supported"),
+    ({"arm__joints": ["a", "b"]}, "expected the 6 arm joint names"),
+    ({"limits__track_width": 0}, "'limits.track_width' must be positive"),
+    ({"estop__mode": "shout"}, "'estop.mode'"),
+    ({"zenoh_mode": "router"}, "'zenoh_mode'"),
+])
+def test_bad_robot_files_are_refused_with_the_entry(tmp_path, change, message):
+    from namo_bt.transport.ros2.robot_file import RobotFileError
+
+    with pytest.raises(RobotFileError, match=message.replace("(", r"\(").replace(".", r"\.")):
+        load_robot_file(_robot_file(tmp_path, **change))
+
+
+def test_twiststamped_and_trajectory_variants(tmp_path):
+    from namo_bt.transport.ros2 import convert
+
+    rf = load_robot_file(_robot_file(
+        tmp_path, base__cmd_vel__type="geometry_msgs/msg/TwistStamped",
+        arm__command={"topic": "arm_controller/joint_trajectory", "type": "trajectory_msgs/msg/JointTrajectory",
+                      "time_from_start": 0.25}))
+    ros = get_typestore(Stores.ROS2_JAZZY)
+    tw = ros.deserialize_cdr(msgtypes.encode(rf.cmd_vel.type, convert.twist_msg(rf, 0.1, 0.3, 12.5)),
+                             "geometry_msgs/msg/TwistStamped")
+    assert tw.header.stamp.sec == 12 and tw.header.stamp.nanosec == 500_000_000 and tw.header.frame_id == "base_link"
+    assert tw.twist.linear.x == pytest.approx(0.2) and tw.twist.angular.z == pytest.approx(0.4)
+    q = (0.1, 0.2, -0.3, 0.0, 0.1, 0.0)
+    traj = ros.deserialize_cdr(msgtypes.encode(rf.arm_command.type, convert.arm_command_msg(rf, q, 1.0)),
+                               "trajectory_msgs/msg/JointTrajectory")
+    assert list(traj.joint_names) == ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6"]
+    assert tuple(traj.points[0].positions) == pytest.approx(q)
+    assert (traj.points[0].time_from_start.sec, traj.points[0].time_from_start.nanosec) == (0, 250_000_000)
+    assert convert.arm_targets_of(rf, traj) == pytest.approx(q)
