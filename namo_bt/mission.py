@@ -618,8 +618,9 @@ class Mission:
             settings={"controller": c.controller, "pusher": c.pusher, "plan_pusher": c.plan_pusher or c.pusher,
                       "hypothesis": c.hypothesis,
                       "perception": c.perception, "planner": c.planner,
-                      "seed": c.seed, "backend": c.connect or ("spawned, real time" if c.realtime else
+                      "seed": c.seed, "backend": c.connect or ("spawned, real time" if c.realtime or c.ros2 is not None else
                                                                 "spawned, lock-step"),
+                      "ros2": c.ros2,
                       "physics": self.link.info.physics if self.link is not None else c.physics,
                       "dependency_expansion": c.dependency_expansion,
                       "backend_pid": self.backend.pid if self.backend is not None else None},

@@ -132,3 +132,47 @@ def test_conformance_ros2_mode_passes_against_sim():
     lines = proc.stdout.splitlines()
     for check in ("graph", "state_stream", "tf", "drive", "arm", "estop", "command_timeout", "camera", "boxes"):
         assert any(line.startswith("PASS") and f" {check} " in line for line in lines), proc.stdout
+
+
+@pytest.mark.slow
+def test_silent_odometry_fails_the_running_skill(tmp_path):
+    """The robot keeps its liveliness tokens but stops publishing odometry for 1 s: the skill running then
+    fails on the stale odometry (and the mission carries on or ends cleanly)."""
+    import threading
+
+    import zenoh
+
+    from namo_bt.transport.client import BackendClient
+    from namo_bt.transport.ros2.node import session_config
+    from namo_bt.transport.ros2.robot_side import Ros2RobotAdapter
+    from namo_bt.transport.spawn import free_port
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with spawn_backend(TINY, realtime=True, extra_args=("--quiet",)) as sim:
+        # the robot's ROS 2 side in this process, so the test can silence its odometry publisher
+        session = zenoh.open(session_config("peer", connect=[sim.endpoint], listen=[endpoint]))
+        probe = BackendClient(session, owns_session=False)
+        info = probe.require_backend(timeout=10)
+        probe.close()
+        adapter = Ros2RobotAdapter(session, load_robot_file(), "namo", info)
+        holder: dict = {}
+
+        def silence_when_moving(executive):
+            last = holder["mission"].link.last
+            if "muted" not in holder and last is not None and abs(last.state.velocity[0]) > 0.05:
+                publish = adapter.pub_odom.publish
+                holder["muted"] = time.monotonic()
+                adapter.pub_odom.publish = lambda msg: None
+                threading.Timer(1.0, setattr, (adapter.pub_odom, "publish", publish)).start()
+
+        mission = _mission(tmp_path, "silent", ros2="", connect=endpoint, hooks=[silence_when_moving])
+        holder["mission"] = mission
+        try:
+            report = mission.run()
+        finally:
+            adapter.close()
+            session.close()
+    assert "muted" in holder
+    failures = " | ".join(report.execution_failures) + " " + report.reason
+    assert "odometry on /odom silent" in failures, failures
+    assert report.exit_code in (0, 1)

@@ -103,14 +103,20 @@ class Ros2Client:
         self._subscribed = {fully_qualified(rf.namespace, t.name): t.type for t in
                             (rf.odom, rf.joint_states, rf.tf, rf.tf_static, rf.boxes, rf.image, rf.camera_info) if t}
 
-    def _watch_camera(self) -> None:
-        """Subscribe to the camera on first use: a robot may render images only while someone listens."""
+    def _watch_camera(self, on: bool) -> None:
+        """Subscribe to the camera only while an image is wanted: a robot may render only while someone
+        listens (the simulator does), and images are the heaviest topic."""
         rf = self.rf
-        if self._camera_subs or rf.image is None or rf.camera_info is None:
+        if rf.image is None or rf.camera_info is None:
             return
-        self._camera_subs = [self.node.subscription(rf.image.name, rf.image.type, self._on_image, SENSOR_QOS),
-                             self.node.subscription(rf.camera_info.name, rf.camera_info.type, self._on_info,
-                                                    SENSOR_QOS)]
+        if on and not self._camera_subs:
+            self._camera_subs = [self.node.subscription(rf.image.name, rf.image.type, self._on_image, SENSOR_QOS),
+                                 self.node.subscription(rf.camera_info.name, rf.camera_info.type, self._on_info,
+                                                        SENSOR_QOS)]
+        elif not on and self._camera_subs:
+            for sub in self._camera_subs:
+                self.node.undeclare(sub)
+            self._camera_subs = []
 
     # -- subscriptions -----------------------------------------------------------------------------
     def _on_odom(self, msg: Any, _att: Any) -> None:
@@ -319,11 +325,15 @@ class Ros2Client:
         rf = self.rf
         if rf.image is None or rf.camera_info is None:
             raise BackendError(f"robot file {rf.path} has no camera")
-        self._watch_camera()
         with self._lock:
             after = self._images
-            ok = self._lock.wait_for(lambda: self._images > after and self._info_msg is not None, timeout)
-            img, info = (self._image[0] if self._image else None), self._info_msg
+        self._watch_camera(True)
+        try:
+            with self._lock:
+                ok = self._lock.wait_for(lambda: self._images > after and self._info_msg is not None, timeout)
+                img, info = (self._image[0] if self._image else None), self._info_msg
+        finally:
+            self._watch_camera(False)
         if not ok or img is None:
             raise BackendError(f"camera image: nothing on {rf.image.name} (with camera info) within {timeout:g} s")
         try:

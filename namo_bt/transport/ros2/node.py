@@ -88,6 +88,7 @@ class Publisher:
                                     self.type_hash, qos)
         self.gid = gid_for(self.token)
         self._seq = itertools.count(1)
+        self._put_lock = threading.Lock()      # numbering and putting in one step: receivers drop reordered
         self._pub = node.session.declare_publisher(self.key)
         self._token = node.declare_token(self.token)
         self.last_attachment: Attachment | None = None
@@ -100,9 +101,10 @@ class Publisher:
         if self.node.flavour is Flavour.BRIDGE:
             self._pub.put(payload)
             return
-        att = Attachment(next(self._seq), time.time_ns(), self.gid)
-        self.last_attachment = att
-        self._pub.put(payload, attachment=att.encode())
+        with self._put_lock:                   # several threads may publish on one topic (state and camera TF)
+            att = Attachment(next(self._seq), time.time_ns(), self.gid)
+            self.last_attachment = att
+            self._pub.put(payload, attachment=att.encode())
 
     def undeclare(self) -> None:
         for d in (self._pub, self._token):
@@ -231,6 +233,12 @@ class Ros2Node:
         sub = Subscription(self, topic, ros_type, qos, callback)
         self._decls.append(sub)
         return sub
+
+    def undeclare(self, entity: Publisher | Subscription) -> None:
+        """Remove one publisher or subscription (its token goes with it)."""
+        if entity in self._decls:
+            self._decls.remove(entity)
+        entity.undeclare()
 
     def close(self) -> None:
         for d in reversed(self._decls):
