@@ -48,6 +48,8 @@ KNOWN_HASHES = [
     ("sensor_msgs/msg/JointState", "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e"),
     ("sensor_msgs/msg/Image", "RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47"),
     ("tf2_msgs/msg/TFMessage", "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087"),
+    ("std_msgs/msg/Bool", "RIHS01_feb91e995ff9ebd09c0cb3d2aed18b11077585839fb5db80193b62d74528f6c9"),
+    ("std_msgs/msg/Float64MultiArray", "RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f"),
 ]
 
 
@@ -182,6 +184,16 @@ def test_commands_decode_as_a_ros2_node_would(tap_and_client):
                                  "RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f")
     data = ros.deserialize_cdr(arm_samples[0][1], "std_msgs/msg/Float64MultiArray").data
     assert tuple(data) == pytest.approx(arm)
+    # e-stop: std_msgs/Bool true, then only zero twists while engaged
+    client.estop(True)
+    client.send_command(Command(0.3, 0.3))
+    estop_key = ("0/estop/std_msgs::msg::dds_::Bool_/"
+                 "RIHS01_feb91e995ff9ebd09c0cb3d2aed18b11077585839fb5db80193b62d74528f6c9")
+    engaged = tap.wait(lambda: [s for s in tap.samples if s[0] == estop_key])
+    assert ros.deserialize_cdr(engaged[0][1], "std_msgs/msg/Bool").data is True
+    after = tap.wait(lambda: [s for s in tap.samples if s[0] == twist_key][2:] if
+                     len([s for s in tap.samples if s[0] == twist_key]) >= 4 else None)
+    assert all(ros.deserialize_cdr(p, "geometry_msgs/msg/Twist").linear.x == 0.0 for _k, p, _a in after)
 
 
 def test_liveliness_tokens_of_the_executive(tap_and_client):
