@@ -57,6 +57,8 @@ class Ros2RobotAdapter:
         self._camera = threading.Thread(target=self._camera_loop, name="ros2-camera", daemon=True)
         if self.pub_image is not None and rf.camera_hz > 0:
             self._camera.start()
+        log.info("serving robot %r as ROS 2 node %s (domain %d, namespace %r, %s)", robot, rf.robot_node,
+                 rf.domain_id, rf.namespace or "/", rf.flavour.value)
 
     # -- native -> ROS 2 ---------------------------------------------------------------------------
     def _on_state(self, sample: zenoh.Sample) -> None:
