@@ -126,3 +126,12 @@ def test_silent_odometry_fails_the_state_request(robot_and_client):
     time.sleep(0.6)
     with pytest.raises(BackendError, match=r"odometry on /odom silent for 0\.[6-9]\d s \(limit 0\.5 s\)"):
         client.wait_for_state()
+
+
+def test_no_robot_is_a_clear_error(robot_and_client):
+    _robot, client = robot_and_client
+    t0 = time.monotonic()
+    with pytest.raises(BackendError, match=r"no ROS 2 robot ready .* missing: an odometry publisher on /odom; "
+                                           r"odometry on /odom; joint states with joint1.*TF from odom to pusher_pad"):
+        client.require_backend(timeout=0.5)
+    assert time.monotonic() - t0 < 2.0

@@ -30,7 +30,7 @@ def drive(client: Ros2Client, cmd: Command, seconds: float) -> None:
 
 def test_sim_serves_a_ros2_robot_that_the_link_drives():
     rf = load_robot_file()
-    with spawn_backend("paper-scene-1", realtime=True, extra_args=("--ros2", "", "--quiet")) as sim:
+    with spawn_backend("paper-scene-1", realtime=True, extra_args=("--ros2", "")) as sim:
         client = Ros2Client.connect(sim.endpoint, rf, ("o1", "o2"))
         try:
             info = client.require_backend(timeout=10)
@@ -56,7 +56,7 @@ def test_sim_serves_a_ros2_robot_that_the_link_drives():
             arm[0] = 0.3
             client.send_command(Command(0.0, 0.0, arm=tuple(arm)))
             drive(client, Command(0.0, 0.0), 1.0)
-            assert client.wait_for_state().arm_q[0] == pytest.approx(0.3, abs=0.05)
+            assert client.wait_for_state().arm_q[0] == pytest.approx(0.3, abs=0.05), sim.log_tail()
 
             client.estop(True)                                             # std_msgs/Bool true
             drive(client, Command(0.3, 0.3), 0.6)                          # refused while engaged

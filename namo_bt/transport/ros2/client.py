@@ -219,18 +219,30 @@ class Ros2Client:
                            arm_joints=rf.arm_joints, arm_lower=rf.arm_lower, arm_upper=rf.arm_upper,
                            scene="", objects=self.box_ids, state_seq=self._state_seq)
 
+    def _missing(self) -> list[str]:
+        """What the link still lacks before the skills can run (empty when ready)."""
+        rf, missing = self.rf, []
+        if not self.alive:
+            missing.append(f"an odometry publisher on {self.odom_topic}")
+        if self._odom is None:
+            missing.append(f"odometry on {self.odom_topic}")
+        if self._arm is None:
+            missing.append(f"joint states with {', '.join(rf.arm_joints)}")
+        if self.tf.lookup(rf.world_frame, rf.tcp_frame) is None:
+            missing.append(f"TF from {rf.world_frame} to {rf.tcp_frame}")
+        return missing
+
     def require_backend(self, timeout: float = 5.0) -> BackendInfo:
-        """Wait for the robot's odometry publisher and its first odometry; raise a clear BackendError."""
+        """Wait for the robot: its odometry publisher, odometry, joint states and the pusher pad's TF."""
         deadline = time.monotonic() + timeout
-        with self._lock:
-            ok = self._lock.wait_for(lambda: self.alive and self._odom is not None and self._arm is not None,
-                                     timeout)
-        if not ok:
+        while self._missing() and time.monotonic() < deadline:
+            with self._lock:
+                self._lock.wait(0.02)
+        missing = self._missing()
+        if missing:
             where = f" at {self.endpoint}" if self.endpoint else ""
-            topic = self.odom_topic
-            raise BackendError(f"no ROS 2 robot{where} published odometry on {topic} and joint states within "
-                               f"{timeout:g} s (domain {self.rf.domain_id}; is the robot or `namo-bt sim --ros2` up?)")
-        del deadline
+            raise BackendError(f"no ROS 2 robot ready{where} within {timeout:g} s (domain {self.rf.domain_id}); "
+                               f"missing: {'; '.join(missing)} (is the robot or `namo-bt sim --ros2` up?)")
         return self.info()
 
     def wait_for_backend(self, timeout: float = 5.0) -> bool:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import itertools
 import logging
 import threading
+import time
 from typing import Any
 
 import zenoh
@@ -88,10 +89,14 @@ class Ros2RobotAdapter:
         return any(t.zid != self.node.name.zid for t in self.graph.endpoints(topic, EntityKind.SUBSCRIPTION))
 
     def _camera_loop(self) -> None:
+        """Render at most ``camera_hz`` frames per second, and only while someone subscribes to the image
+        (checked every 20 ms, so a new subscriber gets its first frame without waiting a whole period)."""
         period = 1.0 / self.rf.camera_hz
-        while not self._stop.wait(period):
-            if not self._image_wanted():
+        last = -period
+        while not self._stop.wait(0.02):
+            if time.monotonic() - last < period or not self._image_wanted():
                 continue
+            last = time.monotonic()
             try:
                 replies = list(self.session.get(keys.camera_key(self.robot), timeout=3.0))
             except zenoh.ZError:
