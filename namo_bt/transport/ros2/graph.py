@@ -28,7 +28,13 @@ class Graph:
                                                             history=True)
 
     def on_change(self, callback: GraphCallback) -> None:
-        self._callbacks.append(callback)
+        """Call ``callback(up, token)`` on every change, first for every token already known (the history
+        may arrive before a callback is registered)."""
+        with self._lock:
+            self._callbacks.append(callback)
+            known = list(self._tokens.values())
+        for tok in known:
+            callback(True, tok)
 
     def _on_token(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
@@ -43,7 +49,8 @@ class Graph:
                 self._tokens[key] = tok
             else:
                 self._tokens.pop(key, None)
-        for cb in list(self._callbacks):
+            callbacks = list(self._callbacks)
+        for cb in callbacks:
             try:
                 cb(up, tok)
             except Exception:  # noqa: BLE001 - never kill the liveliness thread
