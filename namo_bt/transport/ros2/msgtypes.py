@@ -11,6 +11,7 @@ import functools
 from typing import Any
 
 from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys.base import Nodetype
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -33,7 +34,7 @@ def make(ros_type: str, **fields: Any) -> Any:
     """A message of ``ros_type``; nested messages may be given as dicts (missing fields: zero / empty)."""
     cls = STORE.types[ros_type]
     kwargs = {}
-    for name, (ftype) in _field_types(ros_type).items():
+    for name, ftype in _field_types(ros_type).items():
         value = fields.pop(name, None)
         kwargs[name] = _value(ftype, value)
     if fields:
@@ -46,30 +47,33 @@ def _field_types(ros_type: str) -> dict[str, Any]:
     return {name: desc for name, desc in STORE.fielddefs[ros_type][1]}
 
 
+_DTYPES = {"float64": "float64", "float32": "float32", "uint8": "uint8", "int8": "int8", "uint16": "uint16",
+           "int16": "int16", "uint32": "uint32", "int32": "int32", "uint64": "uint64", "int64": "int64",
+           "bool": "bool", "byte": "uint8", "char": "uint8", "octet": "uint8"}
+
+
 def _value(desc: Any, value: Any) -> Any:
+    """``value`` (or the field's zero) in the form rosbags expects for a field descriptor."""
     import numpy as np
 
     kind, detail = desc
-    if kind == 1:          # Nodetype.BASE: (type, string bound)
-        base = detail[0]
+    if kind == Nodetype.BASE:                        # detail: (type name, string bound)
         if value is not None:
             return value
-        return "" if base == "string" else (False if base == "bool" else 0)
-    if kind == 2:          # Nodetype.NAME: a nested message
+        return "" if detail[0] == "string" else (False if detail[0] == "bool" else 0)
+    if kind == Nodetype.NAME:                        # a nested message (detail: its type)
         return value if value is not None and not isinstance(value, dict) else make(detail, **(value or {}))
-    # 3 ARRAY / 4 SEQUENCE: (element descriptor, length)
-    elem, _n = detail
-    if elem[0] == 1 and elem[1][0] != "string":
-        dtype = {"float64": np.float64, "float32": np.float32, "uint8": np.uint8, "int8": np.int8,
-                 "uint32": np.uint32, "int32": np.int32, "uint16": np.uint16, "int16": np.int16,
-                 "int64": np.int64, "uint64": np.uint64, "bool": np.bool_, "byte": np.uint8,
-                 "char": np.uint8, "octet": np.uint8}[elem[1][0]]
+    elem, length = detail                            # ARRAY (fixed length) or SEQUENCE
+    if elem[0] == Nodetype.BASE and elem[1][0] != "string":   # numbers travel as numpy arrays
+        dtype = np.dtype(_DTYPES[elem[1][0]])
         if value is None:
-            value = np.zeros(_n if kind == 3 else 0, dtype=dtype)
+            value = np.zeros(length if kind == Nodetype.ARRAY else 0, dtype=dtype)
         return np.asarray(value, dtype=dtype)
     if value is None:
-        return [] if kind == 4 else [_value(elem, None) for _ in range(_n)]
-    return [v if not isinstance(v, dict) else make(elem[1], **v) for v in value] if elem[0] == 2 else list(value)
+        return [] if kind == Nodetype.SEQUENCE else [_value(elem, None) for _ in range(length)]
+    if elem[0] == Nodetype.NAME:
+        return [v if not isinstance(v, dict) else make(elem[1], **v) for v in value]
+    return list(value)
 
 
 def encode(ros_type: str, msg: Any) -> bytes:
