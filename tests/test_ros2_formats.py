@@ -301,3 +301,26 @@ def test_twiststamped_and_trajectory_variants(tmp_path):
     assert tuple(traj.points[0].positions) == pytest.approx(q)
     assert (traj.points[0].time_from_start.sec, traj.points[0].time_from_start.nanosec) == (0, 250_000_000)
     assert convert.arm_targets_of(rf, traj) == pytest.approx(q)
+
+
+@pytest.mark.parametrize("image_type", ["sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage"])
+def test_camera_messages_round_trip_through_cdr(tmp_path, image_type):
+    import numpy as np
+
+    from namo_bt.transport.messages import CameraImage
+    from namo_bt.transport.ros2 import convert
+
+    rf = load_robot_file(_robot_file(tmp_path, camera__image={"topic": "camera/image", "type": image_type}))
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 255, size=(6, 8, 3), dtype=np.uint8)
+    eye = tuple(tuple(float(i == j) for j in range(4)) for i in range(4))
+    img = CameraImage(8, 6, (400.0, 401.0, 3.5, 2.5), eye, 7.25, rgb.tobytes())
+    image, info = convert.image_msgs(rf, img)
+    ros = get_typestore(Stores.ROS2_JAZZY)
+    image = ros.deserialize_cdr(msgtypes.encode(image_type, image), image_type)
+    info = ros.deserialize_cdr(msgtypes.encode("sensor_msgs/msg/CameraInfo", info), "sensor_msgs/msg/CameraInfo")
+    assert image.header.frame_id == "camera_optical" and convert.seconds(image.header.stamp) == pytest.approx(7.25)
+    width, height, data = convert.rgb_of(image)
+    assert (width, height) == (8, 6) and data == rgb.tobytes()           # lossless (raw or PNG)
+    assert convert.intrinsics_of(info) == (400.0, 401.0, 3.5, 2.5)
+    assert (info.width, info.height) == (8, 6) and list(info.k[6:]) == [0.0, 0.0, 1.0]
