@@ -135,3 +135,10 @@ def test_no_robot_is_a_clear_error(robot_and_client):
                                            r"odometry on /odom; joint states with joint1.*TF from odom to pusher_pad"):
         client.require_backend(timeout=0.5)
     assert time.monotonic() - t0 < 2.0
+
+
+def test_nothing_at_the_endpoint_is_a_clear_error():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with pytest.raises(BackendError, match=rf"cannot reach {endpoint} as a Zenoh client .*rmw_zenohd") as err:
+        Ros2Client.connect(endpoint, load_robot_file())
+    assert "orchestrator.rs" not in str(err.value)

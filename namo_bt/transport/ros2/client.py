@@ -80,10 +80,13 @@ class Ros2Client:
     @classmethod
     def connect(cls, endpoint: str, rf: RobotFile, box_ids: tuple[str, ...] = (), mode: str | None = None) -> Ros2Client:
         """Open a Zenoh session to ``endpoint`` (the robot's router, as a client, unless ``mode`` says peer)."""
+        mode = mode or rf.zenoh_mode
         try:
-            session = zenoh.open(session_config(mode or rf.zenoh_mode, connect=[endpoint]))
+            session = zenoh.open(session_config(mode, connect=[endpoint]))
         except (ValueError, zenoh.ZError) as exc:
-            raise BackendError(f"cannot open a Zenoh session to {endpoint}: {exc}") from None
+            why = str(exc).split(" at /")[0]             # Zenoh appends its source location
+            raise BackendError(f"cannot reach {endpoint} as a Zenoh {mode} ({why}); is the robot's rmw_zenohd "
+                               f"router or `namo-bt sim --ros2` listening there?") from None
         return cls(session, rf, box_ids, endpoint)
 
     # -- declarations ------------------------------------------------------------------------------
