@@ -142,3 +142,32 @@ def test_nothing_at_the_endpoint_is_a_clear_error():
     with pytest.raises(BackendError, match=rf"cannot reach {endpoint} as a Zenoh client .*rmw_zenohd") as err:
         Ros2Client.connect(endpoint, load_robot_file())
     assert "orchestrator.rs" not in str(err.value)
+
+
+def test_static_tf_published_before_the_link_joined_is_received():
+    """/tf_static is transient-local in ROS 2: rmw_zenoh publishes it through a Zenoh advanced publisher
+    with a cache; the link's advanced subscriber fetches what was published before it joined."""
+    import zenoh.ext as zext
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    robot = zenoh.open(session_config("peer", listen=[endpoint]))
+    T = ROS.types
+    tf = T["geometry_msgs/msg/TransformStamped"](
+        header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id="base_link"),
+        child_frame_id="camera_mount",
+        transform=T["geometry_msgs/msg/Transform"](translation=T["geometry_msgs/msg/Vector3"](x=0.1, y=0.0, z=0.8),
+                                                   rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
+    payload = bytes(ROS.serialize_cdr(T["tf2_msgs/msg/TFMessage"](transforms=[tf]), "tf2_msgs/msg/TFMessage"))
+    key = "0/tf_static/tf2_msgs::msg::dds_::TFMessage_/" \
+          "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087"
+    pub = zext.declare_advanced_publisher(robot, key, cache=zext.CacheConfig(1), publisher_detection=True)
+    pub.put(payload, attachment=attachment(1, time.time_ns()))
+    time.sleep(0.2)
+    client = Ros2Client.connect(endpoint, load_robot_file(), mode="client")       # joins afterwards
+    try:
+        assert wait(lambda: client.tf.lookup("base_link", "camera_mount") is not None, timeout=3.0)
+        assert client.tf.lookup("base_link", "camera_mount")[2] == pytest.approx(0.8)
+    finally:
+        client.close()
+        pub.undeclare()
+        robot.close()

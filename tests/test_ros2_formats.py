@@ -218,6 +218,7 @@ def test_liveliness_tokens_of_the_executive(tap_and_client):
     assert cmd[11] == "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a"
     assert cmd[12] == "::,10:,:,:,,"
     assert subs["%odom"][10] == "nav_msgs::msg::dds_::Odometry_"
+    assert subs["%tf_static"][12] == ":1:,100:,:,:,,"          # transient local, depth 100 (tf2's static listener)
     entity_ids = [p[4] for p in by_kind["MP"] + by_kind["MS"]]
     assert len(set(entity_ids)) == len(entity_ids) and all(p[3] == "0" for p in by_kind["MP"] + by_kind["MS"])
 

@@ -27,7 +27,14 @@ from namo_bt.transport.client import BackendError
 from namo_bt.transport.messages import BackendInfo, CameraImage, Command, ObjectPose, RobotState
 from namo_bt.transport.ros2 import convert, msgtypes
 from namo_bt.transport.ros2.graph import Graph
-from namo_bt.transport.ros2.names import SENSOR_QOS, EntityKind, Flavour, Token, fully_qualified
+from namo_bt.transport.ros2.names import (
+    SENSOR_QOS,
+    STATIC_TF_QOS,
+    EntityKind,
+    Flavour,
+    Token,
+    fully_qualified,
+)
 from namo_bt.transport.ros2.node import Refusal, Ros2Node, session_config
 from namo_bt.transport.ros2.robot_file import RobotFile
 from namo_bt.transport.ros2.tf import TfBuffer
@@ -98,7 +105,7 @@ class Ros2Client:
         n.subscription(rf.odom.name, rf.odom.type, self._on_odom)
         n.subscription(rf.joint_states.name, rf.joint_states.type, self._on_joints)
         n.subscription(rf.tf.name, rf.tf.type, lambda m, _a: self._on_tf(m, False))
-        n.subscription(rf.tf_static.name, rf.tf_static.type, lambda m, _a: self._on_tf(m, True))
+        n.subscription(rf.tf_static.name, rf.tf_static.type, lambda m, _a: self._on_tf(m, True), STATIC_TF_QOS)
         if rf.boxes is not None:
             n.subscription(rf.boxes.name, rf.boxes.type, self._on_boxes)
         self._camera_subs: list[Any] = []

@@ -66,6 +66,7 @@ class QoS:
 #: rmw_zenoh's default profile: a field equal to it is written as an empty string in the token.
 RMW_ZENOH_DEFAULT_QOS = QoS(Reliability.RELIABLE, Durability.VOLATILE, History.KEEP_LAST, 42)
 DEFAULT_QOS = QoS()                                   # reliable, volatile, keep last 10 (rclcpp's default)
+STATIC_TF_QOS = QoS(Reliability.RELIABLE, Durability.TRANSIENT_LOCAL, History.KEEP_LAST, 100)   # tf2's static listener
 SENSOR_QOS = QoS(Reliability.BEST_EFFORT, Durability.VOLATILE, History.KEEP_LAST, 5)
 
 

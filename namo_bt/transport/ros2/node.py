@@ -22,11 +22,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import zenoh
+import zenoh.ext as zext
 
 from namo_bt.transport.ros2 import msgtypes
 from namo_bt.transport.ros2.attachment import Attachment, AttachmentError, gid_for
 from namo_bt.transport.ros2.names import (
     DEFAULT_QOS,
+    Durability,
     EntityKind,
     Flavour,
     NodeName,
@@ -63,6 +65,7 @@ def session_config(mode: str = "client", connect: list[str] | None = None,
     else:
         cfg.insert_json5("connect/timeout_ms", "5000")
     cfg.insert_json5("transport/link/tx/lease", str(LEASE_MS))
+    cfg.insert_json5("timestamping/enabled", "true")    # as rmw_zenoh: advanced (transient-local) pub/sub need it
     return cfg
 
 
@@ -131,7 +134,14 @@ class Subscription:
         self.ignored = 0
         self._warned: set[str] = set()
         any_type = topic_any_type_key(node.domain_id, self.topic, node.flavour)
-        self._sub = node.session.declare_subscriber(any_type, self._on_sample)
+        if qos.durability is Durability.TRANSIENT_LOCAL:
+            # as rmw_zenoh: an advanced subscriber that queries the publishers' caches for what they
+            # published before we joined (e.g. /tf_static), then follows live samples
+            self._sub = zext.declare_advanced_subscriber(
+                node.session, any_type, self._on_sample,
+                history=zext.HistoryConfig(detect_late_publishers=True, max_samples=qos.depth))
+        else:
+            self._sub = node.session.declare_subscriber(any_type, self._on_sample)
         self._token = node.declare_token(self.token)
 
     def _refuse(self, reason: str, once_key: str | None = None) -> None:
