@@ -18,17 +18,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import zenoh
-from scipy.spatial.transform import Rotation
 
 from namo_bt.geometry import Pose2
 from namo_bt.transport.client import BackendError
 from namo_bt.transport.messages import BackendInfo, CameraImage, Command, ObjectPose, RobotState
 from namo_bt.transport.ros2 import convert, msgtypes
+from namo_bt.transport.ros2.camera import CameraFeed
 from namo_bt.transport.ros2.graph import Graph
 from namo_bt.transport.ros2.names import (
-    SENSOR_QOS,
     STATIC_TF_QOS,
     EntityKind,
     Flavour,
@@ -67,9 +65,6 @@ class Ros2Client:
         self._odom: _Odom | None = None
         self._arm: tuple[tuple[float, ...], tuple[float, ...]] | None = None
         self._boxes: dict[str, ObjectPose] = {}
-        self._image: tuple[Any, int] | None = None   # (message, arrival counter)
-        self._images = 0
-        self._info_msg: Any = None
         self._tracks_cmd = (0.0, 0.0)
         self._arm_target: tuple[float, ...] | None = None
         self._estop = False
@@ -78,6 +73,7 @@ class Ros2Client:
         self._robot_ids: set[str] = set()
         self.tf = TfBuffer()
         self.node = Ros2Node(session, rf.executive_node, rf.namespace, rf.domain_id, rf.flavour, owns_session)
+        self.camera = CameraFeed(self.node, rf, self.tf)
         self._declare(rf)
         self.graph: Graph | None = None
         if rf.flavour is Flavour.RMW_ZENOH:
@@ -108,25 +104,9 @@ class Ros2Client:
         n.subscription(rf.tf_static.name, rf.tf_static.type, lambda m, _a: self._on_tf(m, True), STATIC_TF_QOS)
         if rf.boxes is not None:
             n.subscription(rf.boxes.name, rf.boxes.type, self._on_boxes)
-        self._camera_subs: list[Any] = []
         self.odom_topic = fully_qualified(rf.namespace, rf.odom.name)
         self._subscribed = {fully_qualified(rf.namespace, t.name): t.type for t in
                             (rf.odom, rf.joint_states, rf.tf, rf.tf_static, rf.boxes, rf.image, rf.camera_info) if t}
-
-    def _watch_camera(self, on: bool) -> None:
-        """Subscribe to the camera only while an image is wanted: a robot may render only while someone
-        listens (the simulator does), and images are the heaviest topic."""
-        rf = self.rf
-        if rf.image is None or rf.camera_info is None:
-            return
-        if on and not self._camera_subs:
-            self._camera_subs = [self.node.subscription(rf.image.name, rf.image.type, self._on_image, SENSOR_QOS),
-                                 self.node.subscription(rf.camera_info.name, rf.camera_info.type, self._on_info,
-                                                        SENSOR_QOS)]
-        elif not on and self._camera_subs:
-            for sub in self._camera_subs:
-                self.node.undeclare(sub)
-            self._camera_subs = []
 
     # -- subscriptions -----------------------------------------------------------------------------
     def _on_odom(self, msg: Any, _att: Any) -> None:
@@ -165,16 +145,6 @@ class Ros2Client:
             poses[box_id] = ObjectPose(p7[:3], p7[3:])
         with self._lock:
             self._boxes = poses
-
-    def _on_image(self, msg: Any, _att: Any) -> None:
-        with self._lock:
-            self._images += 1
-            self._image = (msg, self._images)
-            self._lock.notify_all()
-
-    def _on_info(self, msg: Any, _att: Any) -> None:
-        with self._lock:
-            self._info_msg = msg
 
     # -- liveliness ----------------------------------------------------------------------------------
     def _on_graph(self, up: bool, tok: Token) -> None:
@@ -344,33 +314,7 @@ class Ros2Client:
     # -- camera ----------------------------------------------------------------------------------------
     def request_image(self, timeout: float = 3.0) -> CameraImage:
         """The next camera image after this call, with CameraInfo intrinsics and the TF camera pose."""
-        rf = self.rf
-        if rf.image is None or rf.camera_info is None:
-            raise BackendError(f"robot file {rf.path} has no camera")
-        with self._lock:
-            after = self._images
-        self._watch_camera(True)
-        try:
-            with self._lock:
-                ok = self._lock.wait_for(lambda: self._images > after and self._info_msg is not None, timeout)
-                img, info = (self._image[0] if self._image else None), self._info_msg
-        finally:
-            self._watch_camera(False)
-        if not ok or img is None:
-            raise BackendError(f"camera image: nothing on {rf.image.name} (with camera info) within {timeout:g} s")
-        try:
-            width, height, rgb = convert.rgb_of(img)
-        except ValueError as exc:
-            raise BackendError(f"camera image: {exc}") from None
-        t = convert.seconds(img.header.stamp)
-        pose = self.tf.lookup(rf.world_frame, rf.camera_frame, stamp=t)
-        if pose is None:
-            raise BackendError(f"camera image: no TF from {rf.world_frame} to {rf.camera_frame}")
-        T = np.eye(4)
-        T[:3, :3] = Rotation.from_quat(pose[3:]).as_matrix()
-        T[:3, 3] = pose[:3]
-        return CameraImage(width, height, convert.intrinsics_of(info), tuple(tuple(map(float, r)) for r in T), t, rgb,
-                           seq=self._images)
+        return self.camera.request(timeout)
 
     def request_image_async(self, timeout: float = 3.0) -> Any:
         from concurrent.futures import ThreadPoolExecutor
