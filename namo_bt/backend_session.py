@@ -34,6 +34,7 @@ class BackendOptions:
     robot: str = "namo"
     connect_timeout_s: float = 5.0
     grace_s: float = 5.0
+    ros2: str | None = None          # a ROS 2 robot file (or "" for the default robot) over rmw_zenoh
 
 
 class BackendSession:
@@ -65,7 +66,11 @@ class BackendSession:
         from namo_bt.transport.spawn import spawn_backend
 
         o = self.options
-        if o.connect:
+        if o.ros2 is not None:   # a ROS 2 robot over rmw_zenoh (or a simulator started as one)
+            from namo_bt.transport.ros2.launch import start_ros2_backend
+
+            self.backend, self.client, info = start_ros2_backend(o.ros2, o.connect, scene, o.seed, o.robot)
+        elif o.connect:
             self.client = BackendClient.connect(o.connect, o.robot)
             info = self.client.require_backend(timeout=o.connect_timeout_s)
             if info.kind == "sim":

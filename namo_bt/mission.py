@@ -62,6 +62,7 @@ class MissionConfig:
     out_dir: Path | None = None               # default runs/<scene>-<timestamp>/
     report_path: Path | None = None           # default <out_dir>/report.json
     connect: str | None = None                # ENDPOINT of a running backend; None: spawn one
+    ros2: str | None = None                   # robot file of the ROS 2 link ("" = default robot); None: native
     realtime: bool = False                    # spawned backend in real time instead of lock-step
     physics: str = "default"                  # physics preset of the spawned backend (namo_bt.sim.physics)
     controller: str = "analytic"
@@ -423,7 +424,7 @@ class Mission:
             self.session = DryRunSession()
         else:
             options = BackendOptions(c.connect, c.realtime, c.physics, c.seed, c.robot, c.connect_timeout_s,
-                                     c.backend_grace_s)
+                                     c.backend_grace_s, c.ros2)
             self.session = BackendSession(options, self.preempt, self._say)
         self.session.start(scene, self.out_dir)
         self.link = self.session.link
@@ -690,7 +691,8 @@ class Mission:
                       "perception": c.perception, "planner": c.planner,
                       "seed": c.seed,
                       "backend": "none (dry run)" if c.dry_run else c.connect or (
-                          "spawned, real time" if c.realtime else "spawned, lock-step"),
+                          "spawned, real time" if c.realtime or c.ros2 is not None else "spawned, lock-step"),
+                      "ros2": c.ros2,
                       "tree": self.tree.file if self.tree is not None else str(c.tree),
                       "main_tree": self.tree.main_tree if self.tree is not None else c.main_tree,
                       "physics": self.link.info.physics if self.link is not None else c.physics,
