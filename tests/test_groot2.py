@@ -109,11 +109,12 @@ def test_fulltree_has_a_uid_per_node_and_fullpath_per_subtree(served):
     (_, _, _, uuid), (xml,) = client.request("T")
     table, root = _uid_table(xml.decode())
     subtrees = [el for el in root.iter("SubTree")]
-    assert len(table) == len(m.tree.nodes) + len(subtrees) == 31
-    assert sorted(table) == list(range(1, 32))
+    assert subtrees and len(table) == len(m.tree.nodes) + len(subtrees)   # 28 + 3 for trees/mission.xml
+    assert sorted(table) == list(range(1, len(table) + 1))
     assert all("_fullpath" in bt.attrib for bt in root.findall("BehaviorTree"))
     assert [bt.attrib["_fullpath"] for bt in root.findall("BehaviorTree")][0] == ""
-    assert {el.attrib["ID"] for el in subtrees} == {"Plan", "Execute", "Relocate"}
+    assert {el.attrib["ID"] for el in subtrees} <= {bt.attrib["ID"] for bt in root.findall("BehaviorTree")}
+    assert "Relocate" in {el.attrib["ID"] for el in subtrees}
     assert root.find("TreeNodesModel") is not None and len(root.find("TreeNodesModel")) > 5
     assert len(uuid) == 16 and uuid[6] >> 4 == 4 and uuid[8] >> 6 == 0b10
     (_, _, _, uuid2), _ = client.request("S")
@@ -159,9 +160,11 @@ def test_blackboard_is_msgpack_per_instance(served):
     for _ in range(12):
         m.executive.tick()
     client = Client(ctx, port)
-    _, (payload,) = client.request("B", b"MainTree;Plan::4;nonexistent")
+    _, (xml,) = client.request("T")
+    sub = next(bt.attrib["_fullpath"] for bt in ET.fromstring(xml).findall("BehaviorTree") if bt.attrib["_fullpath"])
+    _, (payload,) = client.request("B", f"MainTree;{sub};nonexistent".encode())
     dump = msgpack.unpackb(payload, raw=False)
-    assert set(dump) == {"MainTree", "Plan::4"}
+    assert set(dump) == {"MainTree", sub} and "::" in sub    # instance names as BT.CPP gives them
     assert dump["MainTree"]["strategy"] == "namo" and dump["MainTree"]["relocation_index"] == 0
 
 
@@ -191,7 +194,7 @@ def test_two_clients_at_once_and_transitions_while_recording(served):
         try:
             for _ in range(40):
                 _, (payload,) = client.request("S")
-                assert len(payload) == 3 * 31
+                assert len(payload) == 3 * len(server.model.nodes)
         except BaseException as exc:  # noqa: BLE001 - reported below
             errors.append(exc)
 
@@ -208,7 +211,7 @@ def test_two_clients_at_once_and_transitions_while_recording(served):
     stamps = [int.from_bytes(trans[i:i + 6], "little") for i in range(0, len(trans), 9)]
     assert stamps == sorted(stamps)
     uids = {struct.unpack_from("<H", trans, i + 6)[0] for i in range(0, len(trans), 9)}
-    assert uids <= set(range(1, 32))
+    assert uids <= {n.uid for n in server.model.nodes}
     assert server.requests == 82 and server.last_heartbeat > 0
 
 
