@@ -16,7 +16,7 @@ from namo_bt.bt.service import ScriptedPlanningService
 
 
 class ExplodingService(ScriptedPlanningService):
-    def decide(self, scene, world):
+    def decide(self, scene, world, *, cancel=None):
         raise ZeroDivisionError("planner bug")
 
 
