@@ -54,6 +54,10 @@ class RelocationSequence:
     auxiliary: list[str] = field(default_factory=list)
     dependencies: list[tuple[str, str]] = field(default_factory=list)
 
+    def __str__(self) -> str:
+        moves = ", ".join(f"{r.obstacle} -> {r.target.as_deg_list()}" for r in self.relocations)
+        return f"{len(self.relocations)} relocation(s): {moves or '-'}; J_man {sum(r.J_man for r in self.relocations):.2f}"
+
 
 @dataclass
 class RelocationFailure:
