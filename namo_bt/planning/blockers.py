@@ -42,6 +42,11 @@ class ReferencePath:
     initial_blockers: list[str] = field(default_factory=list)
     key_blockers: list[str] = field(default_factory=list)
 
+    def to_json(self) -> dict:
+        """A compact view (tree logs): the path and its blockers, not the corridor polygon."""
+        return {"index": self.index, "length": round(self.length, 4), "path": [p.as_deg_list() for p in self.path],
+                "initial_blockers": list(self.initial_blockers), "key_blockers": list(self.key_blockers)}
+
 
 def sweep_corridor(path: Sequence[Pose2], footprint: tuple[float, float], margin: float) -> Polygon:
     """C(pi): the union of the robot footprint grown by ``margin`` at every pose of a densified path."""

@@ -84,6 +84,12 @@ class RelocationFailure:
     def __str__(self) -> str:
         return self.reason
 
+    def to_json(self) -> dict:
+        """A compact view (tree logs): the reason and where the sequence stopped, not the worlds."""
+        return {"reason": self.reason, "blocker": self.blocker, "index": self.index, "blockers": list(self.blockers),
+                "done": [r.obstacle for r in self.done],
+                "rejected": len(self.result.rejected) if self.result is not None else 0}
+
 
 _Branch = tuple[Scene, list[Relocation], list[str], list[tuple[str, str]], Relocation]
 
