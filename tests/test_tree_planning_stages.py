@@ -193,3 +193,18 @@ def test_halting_a_planning_leaf_stops_its_search_within_50_ms_of_cpu():
         time.sleep(0.005)
     assert isinstance(future.exception(), PlanningCancelled)
     assert _worker_cpu() - cpu_at_halt < 0.05
+
+
+def test_infer_blockers_without_a_namo_hypothesis_in_the_table():
+    """A decision table whose NAMO hypotheses were all pruned (or no table at all) still gives blockers:
+    the first reference path with key blockers."""
+    import dataclasses
+
+    sc = scene()
+    service = PlanNamoService()
+    table = service.decide(sc, None).plan
+    only_detour = dataclasses.replace(table, hypotheses=table.hypotheses[:1], selected=0)
+    for plan in (only_detour, None):
+        found = service.infer_blockers(sc, None, plan)
+        assert found.blockers == ["door"] and found.reference.index == 0
+    assert table.reference_paths[0].key_blockers == ["door"]      # the table's own paths are not touched

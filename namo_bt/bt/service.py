@@ -208,17 +208,28 @@ class PlanNamoService:
     def infer_blockers(self, scene: Any, world: Any, plan: Any, *,
                        cancel: CancelChecker | None = None) -> BlockerSet:
         """Key blockers of :func:`candidate_hypothesis` of ``plan``, recomputed on its reference path in
-        ``world`` (with the robot where the decision planned from)."""
+        ``world`` (with the robot where the decision planned from). Without such a hypothesis (a decision
+        that says NAMO although its table has none, e.g. all were pruned), the first reference path of
+        the plan (or of ``world`` when there is no plan) that has key blockers."""
+        from namo_bt.planning.blockers import reference_paths
         from namo_bt.planning.stages import key_blockers_of
 
-        hyp = candidate_hypothesis(plan)
-        if hyp is None or hyp.reference is None:
-            return BlockerSet([])
         here = scene_with_world(scene, world)
         if getattr(plan, "scene", None) is not None:
             here = dataclasses.replace(here, robot=dataclasses.replace(here.robot, start=plan.scene.robot.start))
-        ref = key_blockers_of(here, hyp.reference, self._context(here, cancel=cancel))
-        return BlockerSet(list(ref.key_blockers), ref)
+        ctx = self._context(here, cancel=cancel)
+        hyp = candidate_hypothesis(plan)
+        if hyp is not None and hyp.reference is not None:
+            refs = [hyp.reference]
+        elif plan is not None:
+            refs = list(plan.reference_paths)
+        else:
+            refs = reference_paths(here, ctx.nav)
+        for ref in refs:
+            filled = key_blockers_of(here, ref, ctx)
+            if filled.key_blockers:
+                return BlockerSet(list(filled.key_blockers), filled)
+        return BlockerSet([])
 
     def plan_relocations(self, scene: Any, world: Any, blockers: list[str], reference: Any = None, *,
                          cancel: CancelChecker | None = None) -> RelocationPlan:
@@ -253,7 +264,7 @@ class PlanNamoService:
         if isinstance(out, RelocationFailure):
             raise PlanningFailed(out.reason, out)
         here = scene_with_world(scene, world)
-        return self._accept(namo_hypothesis(here, getattr(failure, "reference", None), list(failure.blockers), out))
+        return self._accept(namo_hypothesis(here, failure.reference, list(failure.blockers), out))
 
     def _accept(self, hyp: Any) -> RelocationPlan:
         self._record(hyp)
