@@ -54,6 +54,10 @@ class RelocationSequence:
     auxiliary: list[str] = field(default_factory=list)
     dependencies: list[tuple[str, str]] = field(default_factory=list)
 
+    def __str__(self) -> str:
+        moves = ", ".join(f"{r.obstacle} -> {r.target.as_deg_list()}" for r in self.relocations)
+        return f"{len(self.relocations)} relocation(s): {moves or '-'}; J_man {sum(r.J_man for r in self.relocations):.2f}"
+
 
 @dataclass
 class RelocationFailure:
@@ -79,6 +83,12 @@ class RelocationFailure:
 
     def __str__(self) -> str:
         return self.reason
+
+    def to_json(self) -> dict:
+        """A compact view (tree logs): the reason and where the sequence stopped, not the worlds."""
+        return {"reason": self.reason, "blocker": self.blocker, "index": self.index, "blockers": list(self.blockers),
+                "done": [r.obstacle for r in self.done],
+                "rejected": len(self.result.rejected) if self.result is not None else 0}
 
 
 _Branch = tuple[Scene, list[Relocation], list[str], list[tuple[str, str]], Relocation]
