@@ -83,6 +83,8 @@ class PushConfig:
     standoff_steps: tuple[float, ...] = (0.0, 0.15, 0.30, -0.15)
     #: how far the robot may reverse first when it starts in contact (e.g. after a failed push)
     start_backoff_steps: tuple[float, ...] = (0.2, 0.35, 0.5)
+    reverse_leg_step: float = 0.10          # ... that straight reverse leg is followed as poses this far apart
+    reverse_leg_yaw_step: float = math.radians(5.0)
     backoff: float = 0.30                  # clearance (base footprint to box) reached when disengaging
     backoff_speed: float = 0.25
     backoff_timeout: float = 6.0

@@ -8,7 +8,6 @@ runs in a worker thread unless ``PushConfig.async_planning`` is off (reproducibl
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
@@ -74,7 +73,8 @@ class ApproachPhase:
                 continue  # (the leg itself starts in contact, so only its end is checked)
             res_b, goal_b = self._plan_from(world, grid, backed)
             if res_b.ok:
-                reverse_leg = [Pose2(*row) for row in densify_poses([start, backed], 0.1, math.radians(5))]
+                reverse_leg = [Pose2(*row) for row in densify_poses([start, backed], self.task.config.reverse_leg_step,
+                                                                    self.task.config.reverse_leg_yaw_step)]
                 return replace(res_b, path=[*reverse_leg[:-1], *res_b.path], length=res_b.length + d), goal_b
         return res, goal
 
