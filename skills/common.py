@@ -1,11 +1,13 @@
 """Shared machinery of the real robot skill leaves: the per-tick goal, the pushing context, the controller.
 
 A skill leaf's goal is a :class:`PhaseGoal`: it holds one phase of the pushing modules
-(:mod:`namo_bt.skills.push_phases`, :mod:`namo_bt.skills.push_phase`) or a path follower and, on each ``poll``, feeds the newest observation to it and sends the command it
-returns for one control period (a lock-step ``step`` or a real-time command), so ``update()`` never
-blocks. The leaves of one relocation (Approach, MakeContact, PushWithSwitching, SwitchContact, Retreat)
-share a :class:`~namo_bt.skills.push_task.PushTask` kept on the robot link, so the controller state
-and the switch count carry over from leaf to leaf.
+(:mod:`namo_bt.skills.push_phases`, :mod:`namo_bt.skills.push_phase`) or a path follower and, on each
+``poll``, feeds the newest observation to it and sends the command it returns for one control period (a
+lock-step ``step`` or a real-time command), so ``update()`` never blocks. The leaves of one relocation
+(Approach, MakeContact, SwitchContact, PushWithSwitching, Retreat) share a
+:class:`~namo_bt.skills.push_task.PushTask` kept on the robot link, so the controller state and the switch
+count carry over from leaf to leaf; a finished contact switch hands its tracker and the box pose where the
+next face segment begins to the push that follows (:class:`SwitchHandover`).
 
 Set-up: ``tree.setup(robot=BackendLink(client, scene), controller="analytic"|"learned",
 push_config=PushConfig(...))``; ``controller`` and ``push_config`` are optional. The scene may instead come
