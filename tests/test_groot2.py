@@ -108,7 +108,7 @@ def test_fulltree_has_a_uid_per_node_and_fullpath_per_subtree(served):
     client = Client(ctx, port)
     (_, _, _, uuid), (xml,) = client.request("T")
     table, root = _uid_table(xml.decode())
-    subtrees = [el for el in root.iter("SubTree")]
+    subtrees = [el for bt in root.findall("BehaviorTree") for el in bt.iter("SubTree")]   # not model entries
     assert subtrees and len(table) == len(m.tree.nodes) + len(subtrees)   # 28 + 3 for trees/mission.xml
     assert sorted(table) == list(range(1, len(table) + 1))
     assert all("_fullpath" in bt.attrib for bt in root.findall("BehaviorTree"))
