@@ -52,8 +52,12 @@ class BackendSession:
 
     @property
     def session(self) -> Any:
-        """The Zenoh session (for the tree snapshot publisher)."""
-        return self.client.session if self.client is not None else None
+        """The Zenoh session the tree snapshots are published on: the backend's, but not a ROS 2 robot's
+        (our own keys do not belong on its network, and there they starved the link's own traffic; a
+        viewer of a ROS 2 mission follows it through `run --view`'s own loopback session)."""
+        if self.client is None or self.options.ros2 is not None:
+            return None
+        return self.client.session
 
     @property
     def pid(self) -> int | None:

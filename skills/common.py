@@ -136,11 +136,15 @@ class RobotSkill(SkillBehaviour):
     def poll_goal(self, goal: PhaseGoal) -> Status:
         if goal.cancelled:
             return Status.FAILURE
-        obs = self.observation()
-        out = goal.phase.tick(obs)
-        goal.last = out
-        command = out.command if out.status == Status.RUNNING else Command(0.0, 0.0, out.command.arm)
-        self.robot.exchange(command)  # type: ignore[union-attr]
+        try:
+            obs = self.observation()
+            out = goal.phase.tick(obs)
+            goal.last = out
+            command = out.command if out.status == Status.RUNNING else Command(0.0, 0.0, out.command.arm)
+            self.robot.exchange(command)  # type: ignore[union-attr]
+        except BackendError as exc:       # the robot link failed (lost, stale odometry): say so, then fail
+            self.feedback_message = f"backend: {exc}"
+            return Status.FAILURE
         self.feedback_message = out.reason
         if out.status == Status.SUCCESS:
             self.on_success(goal)

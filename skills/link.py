@@ -94,7 +94,12 @@ class BackendLink:
             if state is None:
                 raise BackendError("no robot state received from the backend yet")
             poses = self.client.object_poses()     # a bridge may publish none (perception then)
-        obs = Observation(state, {k: v.pose2 for k, v in poses.items()})
+        boxes = {k: v.pose2 for k, v in poses.items()}
+        if not self.lockstep and self.last is not None:
+            # real time: box poses arrive on their own topic and rate; one not in this sample keeps its
+            # last reported pose rather than vanishing from the observation
+            boxes = {**self.last.boxes, **boxes}
+        obs = Observation(state, boxes)
         self.last = obs
         return obs
 

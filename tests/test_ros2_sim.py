@@ -106,9 +106,9 @@ def test_robot_killed_mid_mission_over_ros2_fails_cleanly(tmp_path):
 
     def kill_when_moving(executive):
         mission = holder["mission"]
-        if mission.sim_time() > 2.0 and mission.backend.running():
+        if mission.sim_time() > 2.0 and mission.session.backend.running():
             holder["killed_at"] = time.monotonic()
-            mission.backend.kill()
+            mission.session.backend.kill()
 
     mission = _mission(tmp_path, "killed", ros2="", hooks=[kill_when_moving])
     holder["mission"] = mission
