@@ -435,16 +435,13 @@ class Mission:
         from namo_bt.bt.live import LiveView
         from namo_bt.bt.loader import load_tree
         from namo_bt.bt.publish import ZenohSnapshotPublisher
-        from namo_bt.bt.registry import default_registry
         from namo_bt.bt.snapshot import JsonlSink, SnapshotLogger
+        from namo_bt.nodes import default_registry
         from namo_bt.planning.dependencies import default_expander
         from namo_bt.skills.push_executor import PushConfig
-        from namo_bt.world_source import register as register_world_leaves
 
         c = self.config
-        registry = default_registry()
-        # ObserveWorld and WorldConsistent read the chosen world source (which reconciles with the scene)
-        register_world_leaves(registry, observe_default=True, consistent_default=True)
+        registry = default_registry()   # ObserveWorld / WorldConsistent read the world source (reconciled)
         tree = load_tree(c.tree, registry=registry, substitution=mission_substitution(c), main_tree=c.main_tree)
         self.tree = tree
         self.source = make_world_source(c.perception, self.link, scene)

@@ -1,10 +1,11 @@
 """Registers the real robot skills (over the backend) as the default implementations of the mission's
-skill node types; :func:`namo_bt.bt.registry.default_registry` calls :func:`register` when this module
-exists. The scripted implementations stay available under ``scripted`` for substitution.
+skill node types; the composition root (:func:`namo_bt.nodes.default_registry`) calls :func:`register`.
+The scripted implementations stay available under ``scripted`` for substitution. ``ObserveWorld`` and
+``WorldConsistent`` have one implementation each, over the mission's world source
+(:mod:`namo_bt.world_source`: ground truth or AprilTags, reconciled with the scene).
 
 | node type | implementation |
 |---|---|
-| ObserveWorld | :class:`~namo_bt.skills.observe.ObserveWorldSkill` |
 | Navigate | :class:`~namo_bt.skills.navigate.NavigateSkill` |
 | Approach | :class:`~namo_bt.skills.approach.ApproachSkill` |
 | MakeContact | :class:`~namo_bt.skills.contact_skill.MakeContactSkill` |
@@ -24,13 +25,11 @@ def skill_classes() -> dict[str, type]:
     from namo_bt.skills.approach import ApproachSkill
     from namo_bt.skills.contact_skill import MakeContactSkill
     from namo_bt.skills.navigate import NavigateSkill
-    from namo_bt.skills.observe import ObserveWorldSkill
     from namo_bt.skills.push import PushWithSwitchingSkill
     from namo_bt.skills.retreat import RetreatSkill
     from namo_bt.skills.switch_contact import SwitchContactSkill
 
     return {
-        "ObserveWorld": ObserveWorldSkill,
         "Navigate": NavigateSkill,
         "Approach": ApproachSkill,
         "MakeContact": MakeContactSkill,

@@ -16,6 +16,7 @@ from namo_bt.bt.loader import load_tree
 from namo_bt.bt.snapshot import JsonlSink, SnapshotLogger, read_log, replay_states
 from namo_bt.errors import UserError
 from namo_bt.groot2.btlog import read_btlog, write_btlog
+from namo_bt.nodes import default_registry
 
 BT_CODES = {"INVALID": 0, "RUNNING": 1, "SUCCESS": 2, "FAILURE": 3}
 
@@ -135,6 +136,6 @@ def test_a_tree_saved_by_groot2_loads_unchanged(tmp_path):
     text = saved.read_text()
     assert "editable=\"true\"" in text and "_uid" not in text and "_fullpath" not in text
     assert re.search(r'\n\s+name="ReplanGuard"/?>', text)          # name after the ports, on its own line
-    a, b = load_tree(original), load_tree(saved)
+    a, b = load_tree(original, default_registry()), load_tree(saved, default_registry())
     assert [(n.path, n.node_id, n.name, n.kind, n.category) for n in a.nodes] == \
            [(n.path, n.node_id, n.name, n.kind, n.category) for n in b.nodes]

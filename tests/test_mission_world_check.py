@@ -7,8 +7,8 @@ from types import SimpleNamespace
 import py_trees
 
 from namo_bt.bt.loader import load_tree
-from namo_bt.bt.registry import default_registry
 from namo_bt.geometry import Pose2
+from namo_bt.nodes import default_registry
 from namo_bt.world_source import WorldConsistent, register
 
 A0, A1, B0, B1, C0 = Pose2(1, 1, 0), Pose2(1, 2, 0), Pose2(3, 1, 0), Pose2(3, 2, 0), Pose2(5, 1, 0)

@@ -16,9 +16,9 @@ from namo_bt.skills.link import BackendLink
 
 from namo_bt.bt.executive import Executive
 from namo_bt.bt.loader import load_tree, load_tree_bytes
-from namo_bt.bt.registry import default_registry
 from namo_bt.contact import ContactMode
 from namo_bt.geometry import Pose2
+from namo_bt.nodes import default_registry
 from namo_bt.planning.relocation import Relocation
 from namo_bt.scene import scene_from_dict
 from namo_bt.transport.spawn import spawn_backend
@@ -61,15 +61,17 @@ def executive(tree, link: BackendLink, **blackboard) -> Executive:
 
 def test_real_skills_are_the_registry_defaults():
     registry = default_registry()
-    for node in ("Approach", "MakeContact", "PushWithSwitching", "SwitchContact", "Retreat", "Navigate",
-                 "ObserveWorld"):
+    for node in ("Approach", "MakeContact", "PushWithSwitching", "SwitchContact", "Retreat", "Navigate"):
         assert registry.defaults[node] == "robot", node
         assert "scripted" in registry.implementation_names(node)
+    for node in ("ObserveWorld", "WorldConsistent"):                   # one each, over the world source
+        assert registry.defaults[node] == "observe", node
+        assert registry.implementation_names(node) == ["observe", "instant", "failure", "scripted"]
 
 
 def test_relocate_subtree_pushes_the_box_to_its_target_and_retreats(link):
     target = Pose2(4.2, 3.0, 0.0)
-    tree = load_tree("mission", main_tree="Relocate")
+    tree = load_tree("mission", default_registry(), main_tree="Relocate")
     ex = executive(tree, link, relocation=relocation(target), contact_mode=None)
     outcome = ex.run(max_ticks=3000)
     assert outcome.success, outcome
@@ -92,7 +94,7 @@ def test_relocate_subtree_switches_contact_between_planned_segments_as_a_tree_vi
     modes = [ContactMode("back", "C")] * 5 + [ContactMode("right", "C")] * 4
     reloc = Relocation(obstacle="o1", start=start, target=path[-1], push_path=path, modes=modes, switches=1,
                        L_o=1.8, L_r=0.4, J_man=0.0, approach_pose=Pose2(2.08, 3.0, 0.0), robot_after=path[-1])
-    tree = load_tree("mission", main_tree="Relocate")
+    tree = load_tree("mission", default_registry(), main_tree="Relocate")
     ex = executive(tree, link, relocation=reloc, contact_mode=None)
     outcome = ex.run(max_ticks=6000)
     assert outcome.success, (outcome, link.skill_context.task.log)
@@ -110,7 +112,7 @@ def test_an_online_switch_inside_the_push_leaf_is_written_to_contact_mode(link):
     reloc = Relocation(obstacle="o1", start=start, target=target, push_path=[start, corner, target], modes=[],
                        switches=0, L_o=2.2, L_r=0.4, J_man=0.0, approach_pose=Pose2(2.08, 3.0, 0.0),
                        robot_after=target)
-    tree = load_tree("mission", main_tree="Relocate")
+    tree = load_tree("mission", default_registry(), main_tree="Relocate")
     ex = executive(tree, link, relocation=reloc, contact_mode=None)
     import py_trees
 
@@ -131,7 +133,7 @@ def test_an_online_switch_inside_the_push_leaf_is_written_to_contact_mode(link):
 
 
 def test_preempting_a_push_cancels_it_and_stops_the_tracks(link):
-    tree = load_tree("mission", main_tree="Relocate")
+    tree = load_tree("mission", default_registry(), main_tree="Relocate")
     ex = executive(tree, link, relocation=relocation(Pose2(5.0, 3.0, 0.0)), contact_mode=None)
     pushing = False
     for _ in range(1500):
@@ -167,7 +169,7 @@ NAV_TREE = b"""<?xml version="1.0"?>
 
 def test_navigate_drives_around_the_box_to_the_goal(link):
     goal = Pose2(4.6, 3.0, 0.0)                      # straight through the box: the path must go around it
-    tree = load_tree_bytes(NAV_TREE, "nav.xml")
+    tree = load_tree_bytes(NAV_TREE, "nav.xml", default_registry())
     ex = executive(tree, link, route=[], goal=goal)
     outcome = ex.run(max_ticks=3000)
     assert outcome.success, outcome
@@ -207,7 +209,7 @@ SWITCH_TREE = b"""<?xml version="1.0"?>
 def test_switch_contact_leaf_moves_the_pad_to_the_next_planned_face_without_touching_the_box(link):
     reloc = relocation(Pose2(3.0, 4.2, 0.0))
     reloc.modes = [ContactMode("back", "C"), ContactMode("right", "C")]
-    tree = load_tree_bytes(SWITCH_TREE, "switch.xml")
+    tree = load_tree_bytes(SWITCH_TREE, "switch.xml", default_registry())
     ex = executive(tree, link, relocation=reloc, contact_mode=None)
     outcome = ex.run(max_ticks=3000)
     assert outcome.success, outcome

@@ -9,6 +9,7 @@ from tree_helpers import ALL_SKILLS_SCRIPTED, ManualClock
 
 from namo_bt.bt.executive import Executive
 from namo_bt.bt.loader import load_tree_bytes
+from namo_bt.nodes import default_registry
 
 MODEL = b"""<TreeNodesModel>
   <Action ID="Navigate"><input_port name="route"/><input_port name="goal"/>
@@ -20,7 +21,7 @@ MODEL = b"""<TreeNodesModel>
 
 def run_xml(body: str, script: dict, max_ticks: int = 50, bb: dict | None = None, model: bytes = MODEL):
     xml = b'<root BTCPP_format="4"><BehaviorTree ID="T">' + body.encode() + b"</BehaviorTree>" + model + b"</root>"
-    tree = load_tree_bytes(xml, "t.xml", substitution=ALL_SKILLS_SCRIPTED)
+    tree = load_tree_bytes(xml, "t.xml", default_registry(), substitution=ALL_SKILLS_SCRIPTED)
     clock = ManualClock()
     ex = Executive(tree, robot=RecordingRobot(), script=LeafScript(script), clock=clock, sleep=clock.sleep,
                    period_s=0.1, blackboard=bb)

@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 from namo_bt.trees import tree_path
 
 from namo_bt.bt.loader import LoadError, load_tree, load_tree_bytes
-from namo_bt.bt.registry import default_registry
 from namo_bt.bt.substitution import Rule, Substitution
+from namo_bt.nodes import default_registry
 
 REGISTRY = default_registry()
 MISSION = tree_path("mission").read_bytes()

@@ -10,6 +10,7 @@ from namo_bt.bt.loader import load_tree
 from namo_bt.bt.service import PlanNamoService, scene_with_world
 from namo_bt.bt.substitution import Rule, Substitution
 from namo_bt.geometry import Pose2
+from namo_bt.nodes import default_registry
 from namo_bt.scene import parse_scene
 
 OPEN_ROOM = """
@@ -32,7 +33,7 @@ def test_scene_with_world_moves_objects_and_robot():
 
 def test_mission_with_real_planner_chooses_detour_without_blocking_ticks():
     scene = parse_scene(OPEN_ROOM)
-    tree = load_tree("mission", substitution=Substitution([Rule(impl="scripted", category="skill")]))
+    tree = load_tree("mission", default_registry(), substitution=Substitution([Rule(impl="scripted", category="skill")]))
     service = PlanNamoService(seed=0)
     robot = RecordingRobot(world={"robot": scene.robot.start, "objects": {"o1": Pose2(2.0, 0.5, 0.0)}})
     ex = Executive(tree, robot=robot, planning=service, script=LeafScript(), period_s=0.01,

@@ -20,6 +20,7 @@ from namo_bt.bt.loader import load_tree
 from namo_bt.bt.service import BlockerSet, Decision, PlanNamoService
 from namo_bt.bt.substitution import Rule, Substitution
 from namo_bt.llm.reasoner import ReasonerReply
+from namo_bt.nodes import default_registry
 from namo_bt.planning.cancel import PlanningCancelled
 from namo_bt.planning.dependencies import DependencyExpander
 from namo_bt.planning.sequence import RelocationFailure
@@ -52,7 +53,7 @@ def scene(w_man: float = 1.0):
 
 
 def executive(sc, service, **kw) -> Executive:
-    tree = load_tree("mission", substitution=Substitution([Rule(impl="scripted", category="skill")]))
+    tree = load_tree("mission", default_registry(), substitution=Substitution([Rule(impl="scripted", category="skill")]))
     world = {"robot": sc.robot.start, "objects": {m.id: m.pose for m in sc.movable}}
     return Executive(tree, robot=RecordingRobot(world=world), planning=service, script=LeafScript(), period_s=0.01,
                      blackboard={"scene": sc, "goal": sc.robot.goal}, **kw)

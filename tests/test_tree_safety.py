@@ -13,6 +13,7 @@ from tree_helpers import ALL_SKILLS_SCRIPTED, ManualClock, mission, relocation
 from namo_bt.bt.executive import Executive, ExecutiveError
 from namo_bt.bt.loader import load_tree_bytes
 from namo_bt.bt.service import ScriptedPlanningService
+from namo_bt.nodes import default_registry
 
 
 class ExplodingService(ScriptedPlanningService):
@@ -57,7 +58,7 @@ XML = b"""<root BTCPP_format="4"><BehaviorTree ID="T">
 
 
 def _parallel(script):
-    tree = load_tree_bytes(XML, "t.xml", substitution=ALL_SKILLS_SCRIPTED)
+    tree = load_tree_bytes(XML, "t.xml", default_registry(), substitution=ALL_SKILLS_SCRIPTED)
     robot = RecordingRobot()
     ex = Executive(tree, robot=robot, planning=ScriptedPlanningService(), script=LeafScript(script), period_s=0)
     return tree, robot, ex
@@ -85,7 +86,7 @@ def test_exception_in_terminate_is_swallowed_and_recorded():
         def cancel_goal(self, goal):
             raise RuntimeError("link down")
 
-    tree = load_tree_bytes(XML, "t.xml", substitution=ALL_SKILLS_SCRIPTED)
+    tree = load_tree_bytes(XML, "t.xml", default_registry(), substitution=ALL_SKILLS_SCRIPTED)
     robot = BadRobot()
     ex = Executive(tree, robot=robot, script=LeafScript({"Drive": ["R" * 9], "Arm": ["R" * 9]}), period_s=0)
     ex.tick()
@@ -97,7 +98,7 @@ def test_exception_in_terminate_is_swallowed_and_recorded():
 
 
 def test_missing_robot_interface_is_a_setup_error_naming_the_node():
-    tree = load_tree_bytes(XML, "t.xml", substitution=ALL_SKILLS_SCRIPTED)
+    tree = load_tree_bytes(XML, "t.xml", default_registry(), substitution=ALL_SKILLS_SCRIPTED)
     ex = Executive(tree, robot=None)
     with pytest.raises(ExecutiveError, match=r"T/Parallel/Drive: setup failed: .*robot"):
         ex.setup()

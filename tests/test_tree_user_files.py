@@ -10,7 +10,7 @@ import pytest
 from namo_bt.trees import tree_path
 
 from namo_bt.bt.loader import LoadError, load_tree, load_tree_bytes
-from namo_bt.bt.registry import default_registry
+from namo_bt.nodes import default_registry
 
 REGISTRY = default_registry()
 

@@ -16,6 +16,7 @@ from namo_bt.bt.publish import ZenohSnapshotPublisher
 from namo_bt.bt.service import ScriptedPlanningService
 from namo_bt.bt.snapshot import JsonlSink, SnapshotLogger, read_log, replay_states
 from namo_bt.cli.main import main
+from namo_bt.nodes import default_registry
 
 
 def test_tree_cli_prints_and_renders(tmp_path, capsys):
@@ -185,5 +186,5 @@ def test_generated_model_round_trips_into_the_mission_file(capsys):
     text = tree_path("mission").read_text()
     regenerated = re.sub(r"<TreeNodesModel>.*</TreeNodesModel>", model, text, flags=re.S)
     assert regenerated != text
-    tree = load_tree_bytes(regenerated.encode(), "regenerated.xml")
+    tree = load_tree_bytes(regenerated.encode(), "regenerated.xml", default_registry())
     assert len(tree.nodes) == 34

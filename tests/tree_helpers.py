@@ -14,6 +14,7 @@ from namo_bt.bt.service import ScriptedPlanningService
 from namo_bt.bt.substitution import Rule, Substitution
 from namo_bt.contact import ContactMode
 from namo_bt.geometry import Pose2
+from namo_bt.nodes import default_registry
 
 
 @dataclass
@@ -61,7 +62,7 @@ def mission(planning: ScriptedPlanningService, script: dict[str, list[str]] | No
             substitution: Substitution | None = None, hooks: list | None = None, tree: str = "mission") -> Mission:
     # specific rules first so they win over the catch-all
     subst = substitution.extend(ALL_SKILLS_SCRIPTED) if substitution else ALL_SKILLS_SCRIPTED
-    loaded = load_tree(tree, substitution=subst)
+    loaded = load_tree(tree, default_registry(), substitution=subst)
     robot = RecordingRobot()
     clock = ManualClock()
     ex = Executive(loaded, robot=robot, planning=planning, script=LeafScript(script or {}), clock=clock,

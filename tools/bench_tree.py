@@ -24,10 +24,11 @@ from namo_bt.bt.loader import load_tree
 from namo_bt.bt.service import ScriptedPlanningService
 from namo_bt.bt.snapshot import JsonlSink, SnapshotLogger
 from namo_bt.bt.substitution import Rule, Substitution
+from namo_bt.nodes import default_registry
 
 
 def make(push_ticks: int, hooks: list) -> Executive:
-    tree = load_tree("mission", substitution=Substitution([Rule(impl="scripted", category="skill")]))
+    tree = load_tree("mission", default_registry(), substitution=Substitution([Rule(impl="scripted", category="skill")]))
     rel = [SimpleNamespace(obstacle=o, modes=[("back", "C")]) for o in ("o1", "o2")]
     planning = ScriptedPlanningService(strategies=["namo"], blockers=["o1"], relocations=[rel])
     script = LeafScript({"Push": ["R" * push_ticks + "S"] * 10**6})

@@ -31,11 +31,12 @@ from namo_bt.bt.loader import load_tree
 from namo_bt.bt.service import ScriptedPlanningService
 from namo_bt.bt.snapshot import JsonlSink, SnapshotLogger
 from namo_bt.bt.substitution import Rule, Substitution
+from namo_bt.nodes import default_registry
 from namo_bt.view.attach import LiveViewOptions, attach_live_views
 
 
 def make(hooks: list) -> Executive:
-    tree = load_tree("mission", substitution=Substitution([Rule(impl="scripted", category="skill")]))
+    tree = load_tree("mission", default_registry(), substitution=Substitution([Rule(impl="scripted", category="skill")]))
     rel = [SimpleNamespace(obstacle=o, modes=[("back", "C")]) for o in ("o1", "o2")]
     planning = ScriptedPlanningService(strategies=["namo"], blockers=["o1"], relocations=[rel])
     script = LeafScript({"Push": ["R" * 5 + "S"] * 10**6})

@@ -1,8 +1,9 @@
 """The mission's leaf node types: names, ports and meaning, shared by all implementations.
 
-Skills (``category="skill"``) get their scripted default from :mod:`namo_bt.skills.scripted`; the real
-robot skills register under the same names (``registry.add_leaf_impl(name, "robot", cls, default=True)``)
-and must accept these ports. Decision leaves get their implementation from :mod:`namo_bt.bt.decisions`.
+Skills (``category="skill"``) are declared here without an implementation; the composition root
+(:mod:`namo_bt.nodes`) registers the real robot skills under the same names (implementation ``robot``)
+and the world-source leaves (``observe``), which must accept these ports. Scripted implementations exist
+only as generic ones, for substitution. Decision leaves get their implementation from :mod:`namo_bt.bt.decisions`.
 """
 
 from __future__ import annotations
@@ -112,6 +113,4 @@ def register(registry: Registry) -> None:
     for node_type in DECISION_TYPES:
         registry.add_type(node_type, decisions.factory_for(node_type.id), impl="planner")
     for node_type in SKILL_TYPES:
-        from namo_bt.skills.scripted import ScriptedSkill
-
-        registry.add_type(node_type, ScriptedSkill.factory, impl="scripted")
+        registry.declare_type(node_type)      # implementations: namo_bt.nodes (the composition root)

@@ -50,7 +50,6 @@ from namo_bt.bt.registry import (
     NodeType,
     Registry,
     RegistryError,
-    default_registry,
 )
 from namo_bt.bt.safety import Guard
 from namo_bt.bt.substitution import Substitution
@@ -476,7 +475,9 @@ def load_tree_bytes(
     main_tree: str | None = None,
 ) -> LoadedTree:
     """Load a tree from XML bytes (see module docstring)."""
-    registry = registry or default_registry()
+    if registry is None:
+        raise TypeError("load_tree needs the node registry: namo_bt.nodes.default_registry() (the composition "
+                        "root) or your own")
     substitution = substitution or Substitution()
     substitution.used.clear()
     root_el = parse_xml(data, file)

@@ -10,7 +10,6 @@ implementation per node.
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,9 +24,6 @@ LEAF_KINDS = (ACTION, CONDITION)
 #: factory(node_type, instance_name, port_binding, children) -> behaviour
 Factory = Callable[["NodeType", str, PortBinding, list[py_trees.behaviour.Behaviour]], py_trees.behaviour.Behaviour]
 
-#: modules whose ``register(registry)`` is called by :func:`default_registry` when they exist
-#: (the real robot skills land in ``skills/robot.py``).
-PROVIDERS = ("namo_bt.skills.robot",)
 
 
 class RegistryError(KeyError):
@@ -80,12 +76,19 @@ class Registry:
         self.impls[node_type.id] = {impl: factory}
         self.defaults[node_type.id] = impl
 
+    def declare_type(self, node_type: NodeType) -> None:
+        """Declare a node type without an implementation (a skill: the composition root adds one)."""
+        if node_type.id in self.types:
+            raise ValueError(f"node type {node_type.id} is already registered")
+        self.types[node_type.id] = node_type
+        self.impls[node_type.id] = {}
+
     def add_impl(self, node_id: str, impl: str, factory: Factory, *, default: bool = False) -> None:
         """Register another implementation of an existing node type (``default=True`` makes it the default)."""
         if node_id not in self.types:
             raise RegistryError(f"cannot add implementation {impl!r}: unknown node type {node_id}")
         self.impls[node_id][impl] = factory
-        if default:
+        if default or node_id not in self.defaults:
             self.defaults[node_id] = impl
 
     def add_leaf_impl(self, node_id: str, impl: str, cls: type, *, default: bool = False) -> None:
@@ -111,7 +114,10 @@ class Registry:
     def factory(self, node_id: str, impl: str | None = None) -> Factory:
         """The factory for ``node_id``'s implementation ``impl`` (None: its default)."""
         node_type = self.node_type(node_id)
-        impl = impl or self.defaults[node_id]
+        impl = impl or self.defaults.get(node_id)
+        if impl is None:
+            raise RegistryError(f"node type {node_id} has no implementation registered (only a substitution, "
+                                f"e.g. --swap {node_id}=scripted, can give it one here)")
         if impl in self.impls[node_id]:
             return self.impls[node_id][impl]
         if node_type.is_leaf and impl in self.generic:
@@ -125,23 +131,14 @@ class Registry:
         return self.factory(node_id, impl)(self.node_type(node_id), name, ports, children)
 
 
-def default_registry() -> Registry:
-    """Built-in controls/decorators, decision behaviours, scripted skills, then the real providers."""
+def core_registry() -> Registry:
+    """The BT core's node types: controls, decorators and built-in leaves, the decision behaviours, and the
+    skill node types without implementations. The composition root (:mod:`namo_bt.nodes`) adds the skills."""
     from namo_bt.bt import catalog, decorators
-    from namo_bt.skills import scripted
 
     registry = Registry()
     decorators.register(registry)
     catalog.register(registry)
-    scripted.register(registry)
-    for module_name in PROVIDERS:
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name != module_name:
-                raise
-            continue
-        module.register(registry)
     return registry
 
 

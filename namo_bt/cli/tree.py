@@ -10,9 +10,10 @@ import argparse
 
 from namo_bt.bt.keys import describe_keys
 from namo_bt.bt.loader import load_tree
-from namo_bt.bt.registry import default_registry, tree_nodes_model_xml
+from namo_bt.bt.registry import tree_nodes_model_xml
 from namo_bt.bt.render import png_tree, text_tree, write_svg
 from namo_bt.bt.substitution import Substitution, from_swaps, load_rules
+from namo_bt.nodes import default_registry
 
 
 def add_substitution_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,7 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    tree = load_tree(args.file, substitution=substitution_from_args(args))
+    registry = default_registry()
+    tree = load_tree(args.file, registry, substitution=substitution_from_args(args))
     print(text_tree(tree.nodes, ascii_only=args.ascii, show_impl=args.impl or bool(args.swap or args.substitute)))
     title = f"{tree.file} ({tree.main_tree})"
     if args.svg:
@@ -52,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         used = list(dict.fromkeys(n.node_id for n in tree.nodes if n.category != "builtin"
                                   or n.node_id in ("RateLimitedReplan", "ForEachRelocation", "ForEachSegment",
                                                     "IsOnSegmentFace")))
-        print("\n" + tree_nodes_model_xml(default_registry(), used, subtrees=tree.subtree_models))
+        print("\n" + tree_nodes_model_xml(registry, used, subtrees=tree.subtree_models))
     if args.keys:
         print("\nblackboard keys:\n" + describe_keys())
     return 0
