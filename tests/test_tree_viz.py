@@ -185,6 +185,22 @@ def test_generated_model_round_trips_into_the_mission_file(capsys):
     assert model.startswith("<TreeNodesModel>") and '<Action ID="PushWithSwitching">' in model
     text = tree_path("mission").read_text()
     regenerated = re.sub(r"<TreeNodesModel>.*</TreeNodesModel>", model, text, flags=re.S)
-    assert regenerated != text
+    assert regenerated == text                      # the file carries exactly the generated model
     tree = load_tree_bytes(regenerated.encode(), "regenerated.xml", default_registry())
     assert len(tree.nodes) == 34
+
+
+def _model_entries(model: ET.Element) -> dict:
+    """(kind, ID) -> {port: (direction tag, type, default)} of a <TreeNodesModel> element."""
+    return {(decl.tag, decl.get("ID")): {p.get("name"): (p.tag, p.get("type"), p.get("default"))
+                                         for p in decl if p.tag.endswith("_port")}
+            for decl in model}
+
+
+def test_the_mission_files_model_is_the_one_the_registry_generates(capsys):
+    from namo_bt.trees import tree_path
+
+    assert main(["tree", "mission", "--model"]) == 0
+    generated = ET.fromstring(capsys.readouterr().out.split("\n\n")[-1].strip())
+    in_file = ET.parse(tree_path("mission")).getroot().find("TreeNodesModel")
+    assert _model_entries(in_file) == _model_entries(generated)

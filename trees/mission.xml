@@ -89,104 +89,104 @@
 
   <TreeNodesModel>
     <SubTree ID="Execute">
-      <input_port name="deviation_m" type="float" default="0.15">how far a box may stray from its plan</input_port>
+      <input_port name="deviation_m" type="float" default="0.15"/>
     </SubTree>
+    <Decorator ID="RateLimitedReplan">
+      <input_port name="max_replans" type="int" default="3">replans allowed per activation</input_port>
+      <input_port name="min_interval_ms" type="int" default="0">minimum time between (re)starts (ms)</input_port>
+      <output_port name="replans" type="int" default="{replans}">replan counter</output_port>
+    </Decorator>
     <Action ID="ObserveWorld">
-      <output_port name="world" type="World">observed robot and object poses</output_port>
+      <output_port name="world" type="World" default="{world}">observed robot and object poses</output_port>
     </Action>
     <Action ID="DecideDetourOrInteract">
-      <input_port name="scene" type="Scene"/>
-      <input_port name="world" type="World"/>
-      <output_port name="plan" type="NamoPlan"/>
-      <output_port name="strategy" type="str"/>
-      <output_port name="hypothesis" type="Hypothesis"/>
-      <output_port name="route" type="list[Pose2]"/>
+      <input_port name="scene" type="Scene" default="{scene}"/>
+      <input_port name="world" type="World" default="{world}"/>
+      <output_port name="plan" type="NamoPlan" default="{plan}"/>
+      <output_port name="strategy" type="str" default="{strategy}"/>
+      <output_port name="hypothesis" type="Hypothesis" default="{hypothesis}"/>
+      <output_port name="route" type="list[Pose2]" default="{route}"/>
     </Action>
     <Condition ID="IsStrategy">
-      <input_port name="strategy" type="str"/>
+      <input_port name="strategy" type="str" default="{strategy}"/>
       <input_port name="expected" type="str" default="navigation-only"/>
     </Condition>
     <Action ID="InferBlockers">
-      <input_port name="scene" type="Scene"/>
-      <input_port name="world" type="World"/>
-      <input_port name="plan" type="NamoPlan"/>
-      <output_port name="blockers" type="list[str]"/>
-      <output_port name="reference" type="ReferencePath"/>
+      <input_port name="scene" type="Scene" default="{scene}"/>
+      <input_port name="world" type="World" default="{world}"/>
+      <input_port name="plan" type="NamoPlan" default="{plan}"/>
+      <output_port name="blockers" type="list[str]" default="{blockers}"/>
+      <output_port name="reference" type="ReferencePath" default="{reference}"/>
     </Action>
     <Action ID="PlanRelocation">
-      <input_port name="scene" type="Scene"/>
-      <input_port name="world" type="World"/>
-      <input_port name="blockers" type="list[str]"/>
-      <input_port name="reference" type="ReferencePath"/>
-      <output_port name="relocations" type="list[Relocation]"/>
-      <output_port name="route" type="list[Pose2]"/>
-      <output_port name="hypothesis" type="Hypothesis"/>
-      <output_port name="failure" type="RelocationFailure"/>
+      <input_port name="scene" type="Scene" default="{scene}"/>
+      <input_port name="world" type="World" default="{world}"/>
+      <input_port name="blockers" type="list[str]" default="{blockers}"/>
+      <input_port name="reference" type="ReferencePath" default="{reference}"/>
+      <output_port name="relocations" type="list[Relocation]" default="{relocations}"/>
+      <output_port name="route" type="list[Pose2]" default="{route}"/>
+      <output_port name="hypothesis" type="Hypothesis" default="{hypothesis}"/>
+      <output_port name="failure" type="RelocationFailure" default="{relocation_failure}"/>
     </Action>
     <Action ID="ExpandDependenciesLLM">
-      <input_port name="scene" type="Scene"/>
-      <input_port name="world" type="World"/>
-      <input_port name="blockers" type="list[str]"/>
-      <input_port name="failure" type="RelocationFailure"/>
-      <output_port name="relocations" type="list[Relocation]"/>
-      <output_port name="route" type="list[Pose2]"/>
-      <output_port name="hypothesis" type="Hypothesis"/>
-      <inout_port name="llm_calls" type="int"/>
+      <input_port name="scene" type="Scene" default="{scene}"/>
+      <input_port name="world" type="World" default="{world}"/>
+      <input_port name="blockers" type="list[str]" default="{blockers}"/>
+      <input_port name="failure" type="RelocationFailure" default="{relocation_failure}"/>
+      <output_port name="relocations" type="list[Relocation]" default="{relocations}"/>
+      <output_port name="route" type="list[Pose2]" default="{route}"/>
+      <output_port name="hypothesis" type="Hypothesis" default="{hypothesis}"/>
+      <inout_port name="llm_calls" type="int" default="{llm_calls}"/>
     </Action>
     <Condition ID="WorldConsistent">
-      <input_port name="relocations" type="list[Relocation]"/>
-      <input_port name="index" type="int"/>
-      <input_port name="tolerance_m" type="float" default="0.15"/>
+      <input_port name="relocations" type="list[Relocation]" default="{relocations}">the plan being executed</input_port>
+      <input_port name="index" type="int" default="{relocation_index}">relocations done so far</input_port>
+      <input_port name="tolerance_m" type="float" default="0.15">allowed deviation of not-yet-moved objects</input_port>
     </Condition>
     <Action ID="Navigate">
-      <input_port name="route" type="list[Pose2]"/>
-      <input_port name="goal" type="Pose2"/>
-      <input_port name="position_tolerance_m" type="float" default="0.10"/>
-      <input_port name="yaw_tolerance_deg" type="float" default="10.0"/>
+      <input_port name="route" type="list[Pose2]" default="{route}">base route to follow (last pose = target)</input_port>
+      <input_port name="goal" type="Pose2" default="{goal}">final pose when the route is empty</input_port>
+      <input_port name="position_tolerance_m" type="float" default="0.1">goal position tolerance</input_port>
+      <input_port name="yaw_tolerance_deg" type="float" default="10.0">goal heading tolerance</input_port>
     </Action>
+    <Decorator ID="ForEachRelocation">
+      <input_port name="relocations" type="list[Relocation]" default="{relocations}">relocations in execution order</input_port>
+      <output_port name="relocation" type="Relocation" default="{relocation}">current relocation</output_port>
+      <output_port name="index" type="int" default="{relocation_index}">current index</output_port>
+    </Decorator>
     <Action ID="Approach">
-      <input_port name="relocation" type="Relocation"/>
-      <input_port name="position_tolerance_m" type="float" default="0.05"/>
+      <input_port name="relocation" type="Relocation" default="{relocation}">the relocation being executed</input_port>
+      <input_port name="position_tolerance_m" type="float" default="0.05">approach pose tolerance</input_port>
     </Action>
     <Action ID="MakeContact">
-      <input_port name="relocation" type="Relocation"/>
-      <output_port name="contact_mode" type="ContactMode"/>
+      <input_port name="relocation" type="Relocation" default="{relocation}">the relocation being executed</input_port>
+      <output_port name="contact_mode" type="ContactMode" default="{contact_mode}">established (face, anchor)</output_port>
+    </Action>
+    <Decorator ID="ForEachSegment">
+      <input_port name="relocation" type="Relocation" default="{relocation}">the relocation being executed</input_port>
+      <output_port name="segment" type="FaceSegment" default="{segment}">current face segment</output_port>
+      <output_port name="index" type="int" default="{segment_index}">current segment index</output_port>
+    </Decorator>
+    <Condition ID="IsOnSegmentFace">
+      <input_port name="segment" type="FaceSegment" default="{segment}">the face segment to push</input_port>
+      <input_port name="contact_mode" type="ContactMode" default="{contact_mode}">the pusher's current contact mode</input_port>
+    </Condition>
+    <Action ID="SwitchContact">
+      <input_port name="relocation" type="Relocation" default="{relocation}">the relocation being executed</input_port>
+      <input_port name="segment" type="FaceSegment" default="{segment}">the face segment (unset: the whole relocation, or the next planned face)</input_port>
+      <inout_port name="contact_mode" type="ContactMode" default="{contact_mode}">mode to leave / mode reached</inout_port>
     </Action>
     <Action ID="PushWithSwitching">
-      <input_port name="relocation" type="Relocation"/>
-      <input_port name="segment" type="FaceSegment"/>
-      <inout_port name="contact_mode" type="ContactMode"/>
-      <input_port name="position_tolerance_m" type="float" default="0.05"/>
-      <input_port name="yaw_tolerance_deg" type="float" default="5.0"/>
+      <input_port name="relocation" type="Relocation" default="{relocation}">the relocation being executed</input_port>
+      <input_port name="segment" type="FaceSegment" default="{segment}">the face segment (unset: the whole relocation, or the next planned face)</input_port>
+      <inout_port name="contact_mode" type="ContactMode" default="{contact_mode}">current contact mode</inout_port>
+      <input_port name="position_tolerance_m" type="float" default="0.05">object target position tolerance</input_port>
+      <input_port name="yaw_tolerance_deg" type="float" default="5.0">object target yaw tolerance</input_port>
     </Action>
-    <Action ID="SwitchContact">
-      <input_port name="relocation" type="Relocation"/>
-      <input_port name="segment" type="FaceSegment"/>
-      <inout_port name="contact_mode" type="ContactMode"/>
-    </Action>
-    <Condition ID="IsOnSegmentFace">
-      <input_port name="segment" type="FaceSegment"/>
-      <input_port name="contact_mode" type="ContactMode"/>
-    </Condition>
     <Action ID="Retreat">
-      <input_port name="relocation" type="Relocation"/>
-      <input_port name="distance_m" type="float" default="0.4"/>
-      <output_port name="contact_mode" type="ContactMode"/>
+      <input_port name="relocation" type="Relocation" default="{relocation}">the relocation being executed</input_port>
+      <input_port name="distance_m" type="float" default="0.4">how far to back off from the object</input_port>
+      <output_port name="contact_mode" type="ContactMode" default="{contact_mode}">cleared (None)</output_port>
     </Action>
-    <Decorator ID="RateLimitedReplan">
-      <input_port name="max_replans" type="int" default="3"/>
-      <input_port name="min_interval_ms" type="int" default="0"/>
-      <output_port name="replans" type="int"/>
-    </Decorator>
-    <Decorator ID="ForEachRelocation">
-      <input_port name="relocations" type="list[Relocation]"/>
-      <output_port name="relocation" type="Relocation"/>
-      <output_port name="index" type="int"/>
-    </Decorator>
-    <Decorator ID="ForEachSegment">
-      <input_port name="relocation" type="Relocation"/>
-      <output_port name="segment" type="FaceSegment"/>
-      <output_port name="index" type="int"/>
-    </Decorator>
   </TreeNodesModel>
 </root>

@@ -146,7 +146,7 @@ def tree_nodes_model_xml(registry: Registry, node_ids: list[str] | None = None, 
                          subtrees: dict[str, list[Any]] | None = None) -> str:
     """The ``<TreeNodesModel>`` block Groot2 needs for the given (default: all non-builtin) node types, after
     the tree's own SubTree models (``subtrees``: id -> ports with name, direction, type, default)."""
-    from xml.sax.saxutils import quoteattr
+    from xml.sax.saxutils import escape, quoteattr
 
     from namo_bt.bt.ports import IN, OUT
 
@@ -166,7 +166,8 @@ def tree_nodes_model_xml(registry: Registry, node_ids: list[str] | None = None, 
         for p in t.ports:
             tag = tags.get(p.direction, "inout_port")
             default = "" if p.required else f" default={quoteattr(str(p.default))}"
-            lines.append(f"{indent * 3}<{tag} name={quoteattr(p.name)} type={quoteattr(p.type)}{default}/>")
+            head = f"{indent * 3}<{tag} name={quoteattr(p.name)} type={quoteattr(p.type)}{default}"
+            lines.append(f"{head}>{escape(p.doc)}</{tag}>" if p.doc else f"{head}/>")
         lines.append(f"{indent * 2}</{t.kind}>")
     lines.append(f"{indent}</TreeNodesModel>")
     return "\n".join(lines)
