@@ -88,7 +88,7 @@ def test_cli_exits_cleanly_on_sigterm(tmp_path):
         with BackendClient.connect(endpoint) as c:
             assert c.wait_for_backend(30)
             proc.send_signal(signal.SIGTERM)
-            assert proc.wait(10) == 0
+            assert proc.wait(10) == 143                  # stopped cleanly, and says it was by SIGTERM
         assert b"stopped" in proc.stdout.read()
     finally:
         if proc.poll() is None:
