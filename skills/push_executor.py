@@ -118,9 +118,14 @@ class SegmentedPush:
         self.task = task
         self.segments = list(segments)
         self.index = 0
-        self.mode = mode
+        self._mode = mode                     # the mode the last finished phase ended on
         self.tracker = tracker or PusherTracker(task)
         self.current: PushPhase | SwitchPhase | Refusal = PushPhase(task, self.segments[0], mode, self.tracker)
+
+    @property
+    def mode(self) -> ContactMode:
+        """The contact mode now: the running phase's (after an online switch inside a push, its new one)."""
+        return getattr(self.current, "mode", None) or self._mode
 
     @property
     def switch(self) -> SwitchPhase | None:
@@ -138,7 +143,7 @@ class SegmentedPush:
         out = self.current.tick(obs)
         if out.status != Status.SUCCESS:
             return out
-        self.mode = self.current.mode or self.mode
+        self._mode = self.mode
         if isinstance(self.current, SwitchPhase):
             self.task.note(obs, out.reason)
             self.current = PushPhase(self.task, self.segments[self.index], self.mode, self.tracker,

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import py_trees
 import pytest
 from namo_bt.skills.link import BackendLink
 
@@ -104,30 +105,67 @@ def test_relocate_subtree_switches_contact_between_planned_segments_as_a_tree_vi
     assert box.distance_to(path[-1]) <= 0.08, box
 
 
-def test_an_online_switch_inside_the_push_leaf_is_written_to_contact_mode(link):
-    # no planned modes: one online segment; the corner makes Eq. 12 leave the back face on the way
-    start, corner, target = Pose2(3.0, 3.0, 0.0), Pose2(4.2, 3.0, 0.0), Pose2(4.2, 4.0, 0.0)
-    reloc = Relocation(obstacle="o1", start=start, target=target, push_path=[start, corner, target], modes=[],
-                       switches=0, L_o=2.2, L_r=0.4, J_man=0.0, approach_pose=Pose2(2.08, 3.0, 0.0),
-                       robot_after=target)
-    tree = load_tree("mission", main_tree="Relocate")
-    ex = executive(tree, link, relocation=reloc, contact_mode=None)
-    import py_trees
+ONLINE_TREE = b"""<?xml version="1.0"?>
+<root BTCPP_format="4" main_tree_to_execute="Online">
+  <BehaviorTree ID="Online">
+    <Sequence name="ContactThenPush">
+      <Approach name="Approach" relocation="{relocation}"/>
+      <MakeContact name="MakeContact" relocation="{relocation}" contact_mode="{contact_mode}"/>
+      <PushWithSwitching name="Push" relocation="{relocation}" contact_mode="{contact_mode}"
+                         position_tolerance_m="0.10" yaw_tolerance_deg="10"/>
+    </Sequence>
+  </BehaviorTree>
+  <TreeNodesModel>
+    <Action ID="Approach">
+      <input_port name="relocation" type="Relocation"/>
+      <input_port name="position_tolerance_m" type="float" default="0.05"/>
+    </Action>
+    <Action ID="MakeContact">
+      <input_port name="relocation" type="Relocation"/>
+      <output_port name="contact_mode" type="ContactMode"/>
+    </Action>
+    <Action ID="PushWithSwitching">
+      <input_port name="relocation" type="Relocation"/>
+      <input_port name="segment" type="FaceSegment"/>
+      <inout_port name="contact_mode" type="ContactMode"/>
+      <input_port name="position_tolerance_m" type="float" default="0.05"/>
+      <input_port name="yaw_tolerance_deg" type="float" default="5.0"/>
+    </Action>
+  </TreeNodesModel>
+</root>
+"""
 
-    written = []
+
+def test_an_online_switch_inside_the_push_leaf_is_written_to_contact_mode(link):
+    # no planned segments (one mode for two path poses names only the face to start on): the push leaf,
+    # here without a segment (the whole relocation), selects faces online. A target 1.2 m to the left of
+    # the box, pushed from behind, needs a switch to the right face (test_pushing_skills' side push)
+    from namo_bt.skills.push_config import PushConfig
+
+    start, target = Pose2(3.0, 3.0, 0.0), Pose2(3.0, 4.2, 0.0)
+    path = [start, Pose2(3.0, 3.6, 0.0), target]
+    reloc = Relocation(obstacle="o1", start=start, target=target, push_path=path, modes=[ContactMode("back", "C")],
+                       switches=0, L_o=1.2, L_r=0.4, J_man=0.0, approach_pose=Pose2(2.08, 3.0, 0.0),
+                       robot_after=target)
+    link.push_config = PushConfig(async_planning=False)          # lock-step and reproducible
+    tree = load_tree_bytes(ONLINE_TREE, "online.xml")
     push = tree.find("Push")[0].behaviour
-    for _ in range(8000):
-        ex.tick()
+    written = []
+
+    def record(executive) -> None:      # contact_mode as the blackboard holds it while the push runs
         mode = py_trees.blackboard.Blackboard.get("contact_mode")
         if push.status.name == "RUNNING" and (not written or written[-1] != mode):
             written.append(mode)
-        if ex.tree.root.status.name != "RUNNING":
-            break
+
+    ex = Executive(tree, robot=link, sleep=lambda _dt: None, period_s=0.0, hooks=[record],
+                   blackboard={"relocation": reloc, "contact_mode": None})
+    outcome = ex.run(max_ticks=8000)
     task = link.skill_context.task
-    assert tree.root.status.name == "SUCCESS", task.log
-    assert "SwitchContact" not in tree.guard.activations                 # no planned segment to switch to
-    assert task.switches >= 1 and any("switch back/" in line for line in task.log), task.log
-    assert len({m.face for m in written}) >= 2, written                  # the new face reached the blackboard
+    assert outcome.success, (outcome, task.log)
+    switches = [line for line in task.log if " switch " in line]
+    assert task.switches == len(switches) >= 1, task.log
+    assert len(written) == len(switches) + 1, written     # the first face, then each face reached online
+    assert [m.face for m in written[1:]] == [line.split(" -> ")[1].split("/")[0] for line in switches]
 
 
 def test_preempting_a_push_cancels_it_and_stops_the_tracks(link):
