@@ -14,6 +14,7 @@ import math
 import py_trees
 import pytest
 from namo_bt.skills.link import BackendLink
+from namo_bt.skills.push_config import PushConfig
 
 from namo_bt.bt.executive import Executive
 from namo_bt.bt.loader import load_tree, load_tree_bytes
@@ -93,6 +94,7 @@ def test_relocate_subtree_switches_contact_between_planned_segments_as_a_tree_vi
     modes = [ContactMode("back", "C")] * 5 + [ContactMode("right", "C")] * 4
     reloc = Relocation(obstacle="o1", start=start, target=path[-1], push_path=path, modes=modes, switches=1,
                        L_o=1.8, L_r=0.4, J_man=0.0, approach_pose=Pose2(2.08, 3.0, 0.0), robot_after=path[-1])
+    link.push_config = PushConfig(async_planning=False)          # lock-step and reproducible
     tree = load_tree("mission", main_tree="Relocate")
     ex = executive(tree, link, relocation=reloc, contact_mode=None)
     outcome = ex.run(max_ticks=6000)
@@ -140,8 +142,6 @@ def test_an_online_switch_inside_the_push_leaf_is_written_to_contact_mode(link):
     # no planned segments (one mode for two path poses names only the face to start on): the push leaf,
     # here without a segment (the whole relocation), selects faces online. A target 1.2 m to the left of
     # the box, pushed from behind, needs a switch to the right face (test_pushing_skills' side push)
-    from namo_bt.skills.push_config import PushConfig
-
     start, target = Pose2(3.0, 3.0, 0.0), Pose2(3.0, 4.2, 0.0)
     path = [start, Pose2(3.0, 3.6, 0.0), target]
     reloc = Relocation(obstacle="o1", start=start, target=target, push_path=path, modes=[ContactMode("back", "C")],
