@@ -88,10 +88,11 @@ def test_backend_gone_after_cli_run(tmp_path):
     """The CLI over a spawned backend: exit 0, report written, the backend process does not outlive it."""
     extra = tmp_path / "extra" / "r.json"
     extra.parent.mkdir()
-    proc = namo_bt("run", str(TINY), "--out", str(tmp_path), "--report", str(extra), "--no-gif", "--quiet")
+    run_dir = tmp_path / "run"
+    proc = namo_bt("run", str(TINY), "--out", str(run_dir), "--report", str(extra), "--no-gif", "--quiet")
     out, err = proc.communicate(timeout=240)
     assert proc.returncode == 0, err[-2000:]
-    report = json.loads((tmp_path / "report.json").read_text())
+    report = json.loads((run_dir / "report.json").read_text())
     assert json.loads(extra.read_text()) == report
     assert report["success"] is True
     assert wait_gone(report["settings"]["backend_pid"], 5.0)

@@ -45,7 +45,7 @@ movable:
   - {{id: o3, center: [0.25, 1.25], size: [0.4, 0.4, 0.4], yaw: 0}}
 """
 INTERACT = ["ObserveWorld", "DecideDetourOrInteract", "IsNavigationOnly", "InferBlockers", "PlanRelocation"]
-RELOCATE = ["Approach", "MakeContact", "Push", "Retreat"]
+RELOCATE = ["Approach", "MakeContact", "OnSegmentFace", "Push", "Retreat"]     # one face segment per push
 
 
 def scene(w_man: float = 1.0):
