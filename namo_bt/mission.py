@@ -15,10 +15,7 @@ Problems a user can fix before the run starts (bad scene, bad option, backend un
 
 from __future__ import annotations
 
-import datetime
 import logging
-import re
-import shutil
 import signal
 import sys
 import threading
@@ -26,32 +23,37 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
-
-import py_trees
-from py_trees.common import Status
+from typing import Any
 
 from namo_bt.bt import keys as K
 from namo_bt.bt.service import PlanNamoService
 from namo_bt.bt.substitution import Substitution
 from namo_bt.errors import UserError
-from namo_bt.pushers import PUSHERS, scene_pusher
+from namo_bt.mission_hooks import (
+    DryRunSleep,
+    LockstepSleep,
+    MissionClock,
+    ProgressLine,
+    Recorder,
+    SimTimeLimit,
+    WallTimeLimit,
+    install_signal_handlers,
+    restore_signal_handlers,
+)
+from namo_bt.mission_input import (
+    check_options,
+    check_pushers,
+    prepare_output,
+)
+from namo_bt.mission_report import StopKind, build_report, facts_of, write_outputs
 from namo_bt.report import (
     MissionReport,
-    ObstacleReport,
-    goal_reached,
-    hypothesis_json,
-    llm_requests,
-    relocation_targets,
 )
 from namo_bt.scene import Scene, load_scene
-from namo_bt.world_source import PERCEPTION_MODES, Trajectory, make_world_source
+from namo_bt.world_source import Trajectory, make_world_source
 
 log = logging.getLogger(__name__)
 
-CONTROLLERS = ("analytic", "learned")
-HYPOTHESIS_LABEL = re.compile(r"^(navigation-only|NAMO|NAMO-[A-Z]|NAMO-\d+)$")
-PLANNERS = ("hybrid-astar", "ompl")
 
 
 @dataclass
@@ -107,147 +109,6 @@ def mission_substitution(config: MissionConfig) -> Substitution:
             raise UserError(f"{rule.origin}: a dry run has no backend, so skill leaves can only be "
                             f"{', '.join(DRY_RUN_IMPLS)} (not {rule.impl!r})")
     return user.extend(Substitution([Rule("scripted", category="skill", origin="--dry-run", required=False)]))
-
-
-def substitutions_of(tree: Any) -> list[dict[str, str]]:
-    """Every leaf that does not run its registered default: node path, type, implementation, rule."""
-    if tree is None:
-        return []
-    return [{"node": n.path, "type": n.node_id, "impl": n.impl, "rule": n.rule}
-            for n in tree.nodes if n.rule is not None]
-
-
-def clear_directory(path: Path) -> None:
-    """Remove everything inside ``path`` (``--force``), keeping the directory itself."""
-    for entry in path.iterdir():
-        try:
-            if entry.is_dir() and not entry.is_symlink():
-                shutil.rmtree(entry)
-            else:
-                entry.unlink()
-        except OSError as exc:
-            raise UserError(f"--force: cannot remove {entry} ({exc.strerror})") from None
-
-
-def default_out_dir(scene_name: str) -> Path:
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"{scene_name}-{stamp}"
-
-
-class MissionClock:
-    """Mission time: backend time while the backend advances, wall time while it does not.
-
-    The tree's timeouts and the replan rate limit use it. In lock-step the world only moves while a skill
-    steps it, and planning pauses it — then wall time keeps the clock (and rate limits) going.
-    """
-
-    def __init__(self, backend_time: Callable[[], float | None]):
-        self.backend_time = backend_time
-        self.t = 0.0
-        self._wall = time.monotonic()
-        self._sim: float | None = None
-        self._lock = threading.Lock()
-
-    def __call__(self) -> float:
-        with self._lock:
-            wall, sim = time.monotonic(), self.backend_time()
-            if sim is not None and self._sim is not None and sim > self._sim:
-                self.t += sim - self._sim
-            else:
-                self.t += wall - self._wall
-            self._wall, self._sim = wall, sim if sim is not None else self._sim
-            return self.t
-
-
-class ProgressLine:
-    """Executive hook: one status line on stderr (current node, phase, obstacle, sim time, replans)."""
-
-    def __init__(self, mission: Mission, stream: IO[str] | None = None, interval_s: float = 0.25):
-        self.mission = mission
-        self.stream = stream or sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.interval_s = interval_s if self.tty else 5.0
-        self._last_print = 0.0
-        self._last_node = ""
-        self.width = 0
-
-    def text(self, executive: Any) -> tuple[str, str]:
-        running = [n for n in executive.tree.nodes if n.behaviour.status == Status.RUNNING]
-        leaves = [n for n in running if not n.behaviour.children]
-        node = leaves[-1] if leaves else None
-        if node is None:           # nothing but composites running: e.g. the replan guard waiting
-            node = running[-1] if running else None
-        name = node.name if node else executive.tree.root.status.value
-        phase = (node.behaviour.feedback_message or "")[:60] if node else ""
-        storage = py_trees.blackboard.Blackboard.storage
-        parts = [f"t={self.mission.sim_time():6.1f}s", f"node {name}"]
-        if phase:
-            parts.append(phase)
-        rel, rels = storage.get("/" + K.RELOCATION), storage.get("/" + K.RELOCATIONS) or []
-        if rel is not None and node is not None and node.node_id not in ("Navigate", "ObserveWorld") \
-                and node.category == "skill":
-            idx = storage.get("/" + K.RELOCATION_INDEX) or 0
-            parts.append(f"pushing {rel.obstacle} ({idx + 1}/{max(len(rels), 1)})")
-        replans = storage.get("/" + K.REPLANS) or 0
-        if replans:
-            parts.append(f"replans {replans}")
-        return name, " | ".join(parts)
-
-    def __call__(self, executive: Any) -> None:
-        now = time.monotonic()
-        name, line = self.text(executive)
-        if name == self._last_node and now - self._last_print < self.interval_s:
-            return
-        self._last_node, self._last_print = name, now
-        if self.tty:
-            pad = max(0, self.width - len(line))
-            self.stream.write("\r[run] " + line + " " * pad)
-            self.width = len(line)
-        else:
-            self.stream.write("[run] " + line + "\n")
-        self.stream.flush()
-
-    def finish(self) -> None:
-        if self.tty and self.width:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
-class Recorder:
-    """Executive hook: the trajectory and the contact switches of the skills' pushing contexts."""
-
-    def __init__(self, link: Any):
-        self.link = link
-        self.trajectory = Trajectory()
-        self._switches: dict[int, int] = {}
-        self.skill_failures: list[str] = []
-
-    def __call__(self, executive: Any = None) -> None:
-        self.trajectory.record(self.link.last)
-        ctx = getattr(self.link, "skill_context", None)
-        task = getattr(ctx, "task", None)
-        if task is not None:
-            self._switches[id(task)] = max(self._switches.get(id(task), 0), int(getattr(task, "switches", 0)))
-
-    def attach(self, tree: Any) -> None:
-        """Watch every skill leaf's terminate(FAILURE) to keep its reason (the replan guard resets the
-        failed branch within the same tick, so a hook after the tick never sees the FAILURE status)."""
-        for info in tree.nodes:
-            if info.category != "skill":
-                continue
-            b = info.behaviour
-            inner = b.terminate
-
-            def terminate(new_status: Status, _b: Any = b, _inner: Any = inner) -> None:
-                if new_status == Status.FAILURE:
-                    self.skill_failures.append(f"{_b.name}: {_b.feedback_message or 'failed'}")
-                _inner(new_status)
-
-            b.terminate = terminate
-
-    @property
-    def contact_switches(self) -> int:
-        return sum(self._switches.values())
 
 
 @dataclass
@@ -338,6 +199,11 @@ class Mission:
         self.out_dir: Path | None = None
         self.report: MissionReport | None = None
         self._preempt_reason = ""
+        self._stop_kind: StopKind | None = None  # why the mission was stopped from outside the tree
+        self.progress: ProgressLine | None = None
+        self.clock: MissionClock | None = None
+        self._jsonl: Any = None            # the tree.jsonl sink
+        self._publisher: Any = None        # the Zenoh snapshot publisher (None: no Zenoh session)
         self._input_error = ""             # set by _reject_input: the run ends as bad input (exit 2)
         self._ticking = False              # inside executive.run(): a second Ctrl-C may interrupt it
         self.sim_start = 0.0
@@ -351,68 +217,16 @@ class Mission:
         """Bad input found only once the run is under way (e.g. a --hypothesis label the plan lacks):
         stop, and end with exit code 2 like any bad input."""
         self._input_error = message
-        self.preempt(message)
+        self.preempt(message, StopKind.BAD_INPUT)
 
-    def preempt(self, reason: str) -> None:
-        """Stop the mission from any thread (signal handler, liveliness callback, test hook)."""
+    def preempt(self, reason: str, kind: StopKind = StopKind.OTHER) -> None:
+        """Stop the mission from any thread (signal handler, liveliness callback, test hook); ``kind``
+        decides the report's status (see :data:`namo_bt.mission_report.STOP_STATUS`)."""
         if not self._preempt_reason:
             self._preempt_reason = reason
+            self._stop_kind = kind
         if self.executive is not None:
             self.executive.preempt(reason)
-
-    def _check_options(self) -> None:
-        c = self.config
-        if c.controller not in CONTROLLERS:
-            raise UserError(f"--controller {c.controller!r}: expected one of {', '.join(CONTROLLERS)}")
-        if c.perception not in PERCEPTION_MODES:
-            raise UserError(f"--perception {c.perception!r}: expected one of {', '.join(PERCEPTION_MODES)}")
-        if c.pusher not in PUSHERS:
-            raise UserError(f"--pusher {c.pusher!r}: expected one of {', '.join(PUSHERS)}")
-        if c.plan_pusher is not None and c.plan_pusher not in PUSHERS:
-            raise UserError(f"--plan-pusher {c.plan_pusher!r}: expected one of {', '.join(PUSHERS)}")
-        if c.planner not in PLANNERS:
-            raise UserError(f"--planner {c.planner!r}: expected one of {', '.join(PLANNERS)}")
-        if c.connect and c.physics != "default":
-            raise UserError(f"--physics {c.physics} applies to a started simulator; the backend at {c.connect} "
-                            f"runs its own settings (start it with `namo-bt sim SCENE --physics {c.physics}`)")
-        if c.timeout_s is not None and c.timeout_s <= 0:
-            raise UserError(f"--timeout {c.timeout_s:g}: must be positive")
-        if c.hypothesis is not None and not HYPOTHESIS_LABEL.match(c.hypothesis):
-            raise UserError(f"--hypothesis {c.hypothesis!r}: expected a label of the plan table: navigation-only, "
-                            f"NAMO or NAMO-A, NAMO-B, ... (see `namo-bt plan SCENE`)")
-        if c.sim_timeout_s is not None and c.sim_timeout_s <= 0:
-            raise UserError(f"--sim-timeout {c.sim_timeout_s:g}: must be positive")
-        if c.controller == "learned":
-            try:
-                from namo_bt.control.factory import make_controller
-
-                make_controller("learned")
-            except (OSError, ValueError, RuntimeError) as exc:
-                raise UserError(f"--controller learned: cannot load the policy ({exc})") from None
-
-    def _check_pushers(self, scene: Scene) -> None:
-        """Refuse an arm pusher (executed or planned for) when the scene's robot cannot carry the arm."""
-        c = self.config
-        scene_pusher(c.pusher, scene, "--pusher")
-        if c.plan_pusher is not None:
-            scene_pusher(c.plan_pusher, scene, "--plan-pusher")
-
-    def _prepare_output(self, scene: Scene) -> None:
-        c = self.config
-        self.out_dir = Path(c.out_dir) if c.out_dir is not None else default_out_dir(scene.name)
-        if self.out_dir.exists() and not self.out_dir.is_dir():
-            raise UserError(f"--out {self.out_dir}: exists and is not a directory")
-        if self.out_dir.is_dir() and any(self.out_dir.iterdir()):
-            if not c.force:
-                raise UserError(f"--out {self.out_dir}: the directory is not empty (an earlier run?); "
-                                f"give another directory, or --force to clear it")
-            clear_directory(self.out_dir)
-        try:
-            self.out_dir.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise UserError(f"--out {self.out_dir}: cannot create the directory ({exc.strerror})") from None
-        if c.report_path is not None and not Path(c.report_path).resolve().parent.is_dir():
-            raise UserError(f"--report {c.report_path}: directory {Path(c.report_path).resolve().parent} does not exist")
 
     # -- backend ----------------------------------------------------------------------------------
     def _start_backend(self, scene: Scene) -> None:
@@ -425,7 +239,7 @@ class Mission:
         else:
             options = BackendOptions(c.connect, c.realtime, c.physics, c.seed, c.robot, c.connect_timeout_s,
                                      c.backend_grace_s, c.ros2)
-            self.session = BackendSession(options, self.preempt, self._say)
+            self.session = BackendSession(options, lambda why: self.preempt(why, StopKind.BACKEND_LOST), self._say)
         self.session.start(scene, self.out_dir)
         self.link = self.session.link
 
@@ -467,16 +281,16 @@ class Mission:
         if c.verbose:
             hooks.append(LiveView(every=10))
         if c.timeout_s is not None:
-            hooks.append(self._timeout_hook(c.timeout_s))
+            hooks.append(WallTimeLimit(c.timeout_s, self.preempt))
         if c.sim_timeout_s is not None:
-            hooks.append(self._sim_timeout_hook(c.sim_timeout_s))
+            hooks.append(SimTimeLimit(c.sim_timeout_s, self.sim_time, self.sim_start, self.preempt))
         hooks += list(c.hooks)
         self.clock = MissionClock(lambda: self.link.last.time if self.link.last is not None else None)
         lockstep = self.link.lockstep
         if c.dry_run:
-            sleep, period = self._dry_run_sleep, self.link.control_period
+            sleep, period = DryRunSleep(self.link, tree), self.link.control_period
         else:
-            sleep, period = (self._lockstep_sleep, 1e-6) if lockstep else (time.sleep, self.link.control_period)
+            sleep, period = (LockstepSleep(self.link), 1e-6) if lockstep else (time.sleep, self.link.control_period)
         executive = Executive(
             tree, robot=self.link, planning=self.planning, clock=self.clock, sleep=sleep, period_s=period,
             blackboard={K.SCENE: scene, K.GOAL: scene.robot.goal, K.REPLANS: 0, K.LLM_CALLS: 0},
@@ -486,54 +300,21 @@ class Mission:
         )
         return executive
 
-    def _timeout_hook(self, limit: float) -> Callable[[Any], None]:
-        start = time.monotonic()
-
-        def check(executive: Any) -> None:
-            if time.monotonic() - start >= limit:
-                self.preempt(f"time limit {limit:g} s reached")
-        return check
-
-    def _sim_timeout_hook(self, limit: float) -> Callable[[Any], None]:
-        def check(executive: Any) -> None:
-            if self.sim_time() - self.sim_start >= limit:
-                self.preempt(f"time limit {limit:g} s of simulated time reached")
-        return check
-
-    def _lockstep_sleep(self, _dt: float) -> None:
-        """Tick as fast as the backend steps; idle a little while nothing steps it (planning)."""
-        last = self.link.last
-        if last is getattr(self, "_slept_on", None):
-            time.sleep(0.01)
-        self._slept_on = last
-
-    def _dry_run_sleep(self, dt: float) -> None:
-        """Dry run: the world's clock moves one period per tick while a skill acts; while only planning
-        runs, the world waits (as in lock-step) and the executive idles instead of spinning."""
-        if any(n.category == "skill" and n.behaviour.status == Status.RUNNING for n in self.tree.nodes):
-            self.link.advance(dt)
-        else:
-            time.sleep(0.01)
-
     def _install_signals(self) -> dict[int, Any]:
+        """SIGINT / SIGTERM preempt the mission; a second Ctrl-C leaves the tree (main thread only)."""
         if not self.config.handle_signals or threading.current_thread() is not threading.main_thread():
             return {}
-        previous: dict[int, Any] = {}
+        return install_signal_handlers(self._on_signal)
 
-        def on_signal(signum: int, frame: Any) -> None:
-            name = signal.Signals(signum).name
-            if self._preempt_reason and signum == signal.SIGINT:
-                # second Ctrl-C: leave the tree now; once out of it, further ones only wait for the report
-                signal.signal(signal.SIGINT, signal.SIG_IGN)
-                if self._ticking:
-                    self._ticking = False
-                    raise KeyboardInterrupt
-                return
-            self.preempt(f"{name} received: stopping")
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            previous[sig] = signal.signal(sig, on_signal)
-        return previous
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        if self._preempt_reason and signum == signal.SIGINT:
+            # second Ctrl-C: leave the tree now; once out of it, further ones only wait for the report
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            if self._ticking:
+                self._ticking = False
+                raise KeyboardInterrupt
+            return
+        self.preempt(f"{signal.Signals(signum).name} received: stopping", StopKind.SIGNAL)
 
     def _say(self, text: str) -> None:
         if not self.config.quiet:
@@ -541,21 +322,39 @@ class Mission:
 
     # -- the run -----------------------------------------------------------------------------------
     def run(self) -> MissionReport:
+        scene = self._prepare()
+        wall0 = time.monotonic()
+        previous = self._install_signals()
+        outcome, error = self._execute(scene, previous)
+        try:
+            try:
+                self._final_observation()
+                self.report = self._make_report(outcome, error, time.monotonic() - wall0)
+            finally:
+                self._cleanup({})
+            self._write_outputs(self.report)
+        finally:
+            restore_signal_handlers(previous)      # only now: a late Ctrl-C cannot cut the report short
+        return self.report
+
+    def _prepare(self) -> Scene:
+        """Check the options and the scene, and make the run directory (UserError: nothing started)."""
         c = self.config
-        self._check_options()
+        check_options(c)
         scene = c.scene if isinstance(c.scene, Scene) else load_scene(c.scene)
         self.scene = scene
-        self._check_pushers(scene)
+        check_pushers(c, scene)
         if c.perception == "apriltag":
             untagged = [b.id for b in scene.movable if not b.tags]
             if untagged:
                 raise UserError(f"{scene.source}: --perception apriltag needs 'tags:' on every movable box "
                                 f"(missing on {', '.join(untagged)})")
-        self._prepare_output(scene)
-        wall0 = time.monotonic()
-        previous = self._install_signals()
-        outcome = None
-        error = ""
+        self.out_dir = prepare_output(c, scene)
+        return scene
+
+    def _execute(self, scene: Scene, previous: dict[int, Any]) -> tuple[Any, str]:
+        """Start the backend, build and tick the tree: (the tree's outcome or None, why there is none)."""
+        outcome, error = None, ""
         try:
             self._start_backend(scene)
             self.sim_start = self.sim_time()
@@ -563,8 +362,8 @@ class Mission:
             self._write_early_report()
             if self._preempt_reason:                       # a signal arrived during start-up
                 self.executive.preempt(self._preempt_reason)
-            self._say(f"executing {scene.name} (controller {c.controller}, perception {c.perception}, "
-                      f"output {self.out_dir})")
+            self._say(f"executing {scene.name} (controller {self.config.controller}, perception "
+                      f"{self.config.perception}, output {self.out_dir})")
             self._ticking = True
             try:
                 outcome = self.executive.run()
@@ -580,28 +379,22 @@ class Mission:
                 raise
             error = str(sys.exc_info()[1])
         except KeyboardInterrupt:
-            error = "SIGINT received twice: stopped"
+            error, self._stop_kind = "SIGINT received twice: stopped", StopKind.SIGNAL
         except Exception as exc:  # noqa: BLE001 - a bug must still stop the robot and the backend
             log.exception("mission aborted")
             error = f"internal error: {type(exc).__name__}: {exc}"
         finally:
-            if self.executive is not None:
-                try:
-                    self.executive.shutdown()
-                except Exception as exc:  # noqa: BLE001
-                    log.warning("tree shutdown: %s", exc)
-            if self.progress_line() is not None:
-                self.progress_line().finish()
-        try:
+            self._shutdown_tree()
+        return outcome, error
+
+    def _shutdown_tree(self) -> None:
+        if self.executive is not None:
             try:
-                self._final_observation()
-                self.report = self._make_report(outcome, error, time.monotonic() - wall0)
-            finally:
-                self._cleanup({})
-            self._write_outputs(self.report)
-        finally:
-            self._restore_signals(previous)      # only now: a late Ctrl-C cannot cut the report short
-        return self.report
+                self.executive.shutdown()
+            except Exception as exc:  # noqa: BLE001
+                log.warning("tree shutdown: %s", exc)
+        if self.progress is not None:
+            self.progress.finish()
 
     def _write_early_report(self) -> None:
         """A report as soon as the tree exists (status RUNNING), so that no ending leaves none."""
@@ -613,14 +406,6 @@ class Mission:
         except Exception as exc:  # noqa: BLE001 - the early report is a safety net, never a failure
             log.warning("early report: %s", exc)
 
-    @staticmethod
-    def _restore_signals(previous: dict[int, Any]) -> None:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-    def progress_line(self) -> ProgressLine | None:
-        return getattr(self, "progress", None)
-
     def _final_observation(self) -> None:
         """Command the robot to stop, then observe once more (for the report)."""
         if self.session is not None:
@@ -629,9 +414,8 @@ class Mission:
             self.recorder()
 
     def _cleanup(self, previous: dict[int, Any]) -> None:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        for closer in (getattr(self, "_publisher", None), getattr(self, "_jsonl", None)):
+        restore_signal_handlers(previous)
+        for closer in (self._publisher, self._jsonl):
             if closer is not None:
                 try:
                     closer.close()
@@ -642,107 +426,13 @@ class Mission:
 
     # -- report -------------------------------------------------------------------------------------
     def _make_report(self, outcome: Any, error: str, wall: float) -> MissionReport:
-        scene = self.scene
-        assert scene is not None
-        c = self.config
-        storage = py_trees.blackboard.Blackboard.storage
-        status = outcome.status if outcome is not None else "ERROR"
-        reason = outcome.reason if outcome is not None else error
-        if status == "PREEMPTED" and reason.startswith("time limit"):
-            status = "LIMIT"
-        if status == "PREEMPTED" and reason.startswith("backend lost"):
-            status = "FAILURE"
-        if self._input_error:
-            status, reason = "ERROR", self._input_error
-        failures = self.recorder.skill_failures if self.recorder is not None else []
-        if status == "FAILURE" and failures:
-            if failures[-1] not in reason:
-                reason = f"{reason}; last execution failure: {failures[-1]}"
-            if failures[0] != failures[-1]:
-                reason = f"{reason}; first execution failure: {failures[0]}"
-        traj = self.recorder.trajectory if self.recorder is not None else Trajectory()
-        final_robot = traj.robot[-1] if len(traj) else None
-        plans = list(getattr(self.planning, "plans", []) or [])
-        executed = [p.selected_hypothesis for p in plans if p.selected_hypothesis is not None]
-        targets = relocation_targets(executed)
-        obstacles = []
-        for box in scene.movable:
-            final = traj.box_at(box.id, len(traj) - 1) if len(traj) else None
-            obstacles.append(ObstacleReport(box.id, box.pose, final, targets.get(box.id)))
-        hyp = storage.get("/" + K.HYPOTHESIS) or (executed[-1] if executed else None)
-        report = MissionReport(
-            scene=scene.name, status=status, success=False, reason=reason, goal=scene.robot.goal,
-            final_robot=final_robot, sim_time_s=traj.duration, wall_time_s=wall,
-            hypothesis=hypothesis_json(hyp), obstacles=obstacles,
-            plan_history=[h.label for h in executed],
-            contact_switches=self.recorder.contact_switches if self.recorder is not None else 0,
-            replans=int(storage.get("/" + K.REPLANS) or 0),
-            llm_requests=llm_requests(self.planning), llm_fallbacks=int(storage.get("/" + K.LLM_CALLS) or 0),
-            collisions_with_fixed=traj.collisions_with_fixed(scene), plans=len(plans),
-            ticks=outcome.ticks if outcome is not None else 0,
-            faults=[str(f) for f in (outcome.faults if outcome is not None else [])],
-            execution_failures=list(failures),
-            robot_stopped=self.session.robot_stopped if self.session is not None else None,
-            settings={"controller": c.controller, "pusher": c.pusher, "plan_pusher": c.plan_pusher or c.pusher,
-                      "hypothesis": c.hypothesis,
-                      "perception": c.perception, "planner": c.planner,
-                      "seed": c.seed,
-                      "backend": "none (dry run)" if c.dry_run else c.connect or (
-                          "spawned, real time" if c.realtime or c.ros2 is not None else "spawned, lock-step"),
-                      "ros2": c.ros2,
-                      "tree": self.tree.file if self.tree is not None else str(c.tree),
-                      "main_tree": self.tree.main_tree if self.tree is not None else c.main_tree,
-                      "physics": self.link.info.physics if self.link is not None else c.physics,
-                      "dependency_expansion": c.dependency_expansion,
-                      "backend_pid": self.session.pid if self.session is not None else None},
-            substitutions=substitutions_of(self.tree), input_error=bool(self._input_error),
-        )
-        if status == "SUCCESS":
-            if goal_reached(report):
-                report.success = True
-            else:
-                report.status = "FAILURE"
-                report.reason = (f"the tree finished but the robot is {report.goal_error_m:.2f} m / "
-                                 f"{report.goal_error_deg:.0f} deg from the goal" if final_robot is not None
-                                 else "the tree finished but the robot pose is unknown")
-        return report
+        return build_report(facts_of(self, outcome, error, wall))
 
     def _write_outputs(self, report: MissionReport) -> None:
-        import json
-
-        assert self.out_dir is not None
-        out = self.out_dir
-        files = {"tree_log": str(out / "tree.jsonl")}
+        assert self.out_dir is not None and self.scene is not None
         traj = self.recorder.trajectory if self.recorder is not None else Trajectory()
-        try:
-            (out / "trajectory.json").write_text(json.dumps(traj.to_json()) + "\n", encoding="utf-8")
-            files["trajectory"] = str(out / "trajectory.json")
-        except OSError as exc:
-            log.warning("trajectory.json: %s", exc)
-        plans = list(getattr(self.planning, "plans", []) or [])
-        if self.config.pictures:
-            from namo_bt.run_pictures import draw_run, plot_plans
-
-            try:
-                files.update(plot_plans(plans, out))
-                draw_run(self.scene, traj, report, plans, out / "run.png")
-                files["run_png"] = str(out / "run.png")
-                if self.config.animation and len(traj) > 1:
-                    from namo_bt.run_pictures import animate_run
-
-                    animate_run(self.scene, traj, plans, out / "run.gif")
-                    files["run_gif"] = str(out / "run.gif")
-            except Exception as exc:  # noqa: BLE001 - pictures must never lose the report
-                log.warning("pictures: %s", exc)
-                print(f"[run] warning: pictures not written: {exc}", file=sys.stderr)
-        if (out / "backend.log").exists():
-            files["backend_log"] = str(out / "backend.log")
-        report_path = Path(self.config.report_path) if self.config.report_path is not None else out / "report.json"
-        files["report"] = str(report_path)
-        report.files = files
-        report.write(report_path)
-        if report_path != out / "report.json":
-            report.write(out / "report.json")
+        write_outputs(report, self.out_dir, self.scene, traj, list(getattr(self.planning, "plans", []) or []),
+                      self.config)
 
 
 def run_mission(config: MissionConfig) -> MissionReport:

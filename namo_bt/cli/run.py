@@ -16,7 +16,9 @@ import sys
 from pathlib import Path
 
 from namo_bt.cli.tree import add_substitution_arguments, substitution_from_args
-from namo_bt.mission import CONTROLLERS, PLANNERS, PUSHERS, Mission, MissionConfig
+from namo_bt.mission import Mission, MissionConfig
+from namo_bt.mission_input import CONTROLLERS, PLANNERS
+from namo_bt.pushers import PUSHERS
 from namo_bt.report import executed_plan_index
 from namo_bt.sim.physics import PHYSICS_PRESETS
 from namo_bt.view.attach import add_run_arguments, attach_from_args, write_groot2_log

@@ -1,0 +1,199 @@
+"""Executive hooks of a mission: its clock, the status line, and the recorder of trajectory and switches."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from typing import IO, Any
+
+import py_trees
+from py_trees.common import Status
+
+from namo_bt.bt import keys as K
+from namo_bt.world_source import Trajectory
+
+
+class MissionClock:
+    """Mission time: backend time while the backend advances, wall time while it does not.
+
+    The tree's timeouts and the replan rate limit use it. In lock-step the world only moves while a skill
+    steps it, and planning pauses it — then wall time keeps the clock (and rate limits) going.
+    """
+
+    def __init__(self, backend_time: Callable[[], float | None]):
+        self.backend_time = backend_time
+        self.t = 0.0
+        self._wall = time.monotonic()
+        self._sim: float | None = None
+        self._lock = threading.Lock()
+
+    def __call__(self) -> float:
+        with self._lock:
+            wall, sim = time.monotonic(), self.backend_time()
+            if sim is not None and self._sim is not None and sim > self._sim:
+                self.t += sim - self._sim
+            else:
+                self.t += wall - self._wall
+            self._wall, self._sim = wall, sim if sim is not None else self._sim
+            return self.t
+
+
+class ProgressLine:
+    """Executive hook: one status line on stderr (current node, phase, obstacle, sim time, replans)."""
+
+    def __init__(self, mission: Any, stream: IO[str] | None = None, interval_s: float = 0.25):
+        self.mission = mission
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.interval_s = interval_s if self.tty else 5.0
+        self._last_print = 0.0
+        self._last_node = ""
+        self.width = 0
+
+    def text(self, executive: Any) -> tuple[str, str]:
+        running = [n for n in executive.tree.nodes if n.behaviour.status == Status.RUNNING]
+        leaves = [n for n in running if not n.behaviour.children]
+        node = leaves[-1] if leaves else None
+        if node is None:           # nothing but composites running: e.g. the replan guard waiting
+            node = running[-1] if running else None
+        name = node.name if node else executive.tree.root.status.value
+        phase = (node.behaviour.feedback_message or "")[:60] if node else ""
+        storage = py_trees.blackboard.Blackboard.storage
+        parts = [f"t={self.mission.sim_time():6.1f}s", f"node {name}"]
+        if phase:
+            parts.append(phase)
+        rel, rels = storage.get("/" + K.RELOCATION), storage.get("/" + K.RELOCATIONS) or []
+        if rel is not None and node is not None and node.node_id not in ("Navigate", "ObserveWorld") \
+                and node.category == "skill":
+            idx = storage.get("/" + K.RELOCATION_INDEX) or 0
+            parts.append(f"pushing {rel.obstacle} ({idx + 1}/{max(len(rels), 1)})")
+        replans = storage.get("/" + K.REPLANS) or 0
+        if replans:
+            parts.append(f"replans {replans}")
+        return name, " | ".join(parts)
+
+    def __call__(self, executive: Any) -> None:
+        now = time.monotonic()
+        name, line = self.text(executive)
+        if name == self._last_node and now - self._last_print < self.interval_s:
+            return
+        self._last_node, self._last_print = name, now
+        if self.tty:
+            pad = max(0, self.width - len(line))
+            self.stream.write("\r[run] " + line + " " * pad)
+            self.width = len(line)
+        else:
+            self.stream.write("[run] " + line + "\n")
+        self.stream.flush()
+
+    def finish(self) -> None:
+        if self.tty and self.width:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+class Recorder:
+    """Executive hook: the trajectory and the contact switches of the skills' pushing contexts."""
+
+    def __init__(self, link: Any):
+        self.link = link
+        self.trajectory = Trajectory()
+        self._switches: dict[int, int] = {}
+        self.skill_failures: list[str] = []
+
+    def __call__(self, executive: Any = None) -> None:
+        self.trajectory.record(self.link.last)
+        ctx = getattr(self.link, "skill_context", None)
+        task = getattr(ctx, "task", None)
+        if task is not None:
+            self._switches[id(task)] = max(self._switches.get(id(task), 0), int(getattr(task, "switches", 0)))
+
+    def attach(self, tree: Any) -> None:
+        """Watch every skill leaf's terminate(FAILURE) to keep its reason (the replan guard resets the
+        failed branch within the same tick, so a hook after the tick never sees the FAILURE status)."""
+        for info in tree.nodes:
+            if info.category != "skill":
+                continue
+            b = info.behaviour
+            inner = b.terminate
+
+            def terminate(new_status: Status, _b: Any = b, _inner: Any = inner) -> None:
+                if new_status == Status.FAILURE:
+                    self.skill_failures.append(f"{_b.name}: {_b.feedback_message or 'failed'}")
+                _inner(new_status)
+
+            b.terminate = terminate
+
+    @property
+    def contact_switches(self) -> int:
+        return sum(self._switches.values())
+
+
+class WallTimeLimit:
+    """Executive hook: stop the mission after ``limit`` seconds of wall-clock time (``--timeout``)."""
+
+    def __init__(self, limit: float, preempt: Callable[..., None]):
+        from namo_bt.mission_report import StopKind
+
+        self.limit, self.preempt, self.kind = limit, preempt, StopKind.TIME_LIMIT
+        self.start = time.monotonic()
+
+    def __call__(self, executive: Any) -> None:
+        if time.monotonic() - self.start >= self.limit:
+            self.preempt(f"time limit {self.limit:g} s reached", self.kind)
+
+
+class SimTimeLimit:
+    """Executive hook: stop the mission after ``limit`` seconds of backend time (``--sim-timeout``)."""
+
+    def __init__(self, limit: float, sim_time: Callable[[], float], start: float, preempt: Callable[..., None]):
+        from namo_bt.mission_report import StopKind
+
+        self.limit, self.sim_time, self.start, self.preempt = limit, sim_time, start, preempt
+        self.kind = StopKind.TIME_LIMIT
+
+    def __call__(self, executive: Any) -> None:
+        if self.sim_time() - self.start >= self.limit:
+            self.preempt(f"time limit {self.limit:g} s of simulated time reached", self.kind)
+
+
+class LockstepSleep:
+    """The executive's sleep in lock-step: tick as fast as the backend steps; idle a little while nothing
+    steps it (planning)."""
+
+    def __init__(self, link: Any):
+        self.link = link
+        self.slept_on: Any = None
+
+    def __call__(self, _dt: float) -> None:
+        last = self.link.last
+        if last is self.slept_on:
+            time.sleep(0.01)
+        self.slept_on = last
+
+
+class DryRunSleep:
+    """The executive's sleep in a dry run: the world's clock moves one period per tick while a skill acts;
+    while only planning runs, the world waits (as in lock-step) and the executive idles."""
+
+    def __init__(self, world: Any, tree: Any):
+        self.world, self.tree = world, tree
+
+    def __call__(self, dt: float) -> None:
+        if any(n.category == "skill" and n.behaviour.status == Status.RUNNING for n in self.tree.nodes):
+            self.world.advance(dt)
+        else:
+            time.sleep(0.01)
+
+
+def install_signal_handlers(handler: Callable[[int, Any], None]) -> dict[int, Any]:
+    """``handler`` for SIGINT and SIGTERM; returns the previous handlers (for :func:`restore_signal_handlers`)."""
+    return {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+
+def restore_signal_handlers(previous: dict[int, Any]) -> None:
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)
