@@ -5,8 +5,10 @@ comes with a *witness*: the boxes to push, in order, each along one straight dir
 after which a path for the robot exists. The witness is verified here with exact geometry (shapely), for a
 differential-drive robot with the default 0.9 x 0.6 m footprint and a 0.1 m margin:
 
-* the robot may turn on the spot wherever a disc of radius ``TURN_RADIUS`` (half the footprint diagonal +
-  margin) is free, and may move freely inside one connected region of such centres;
+* the robot may turn on the spot wherever a disc of radius ``TURN_RADIUS`` (half the diagonal of the
+  footprint grown by the margin on every side: the planner keeps its margin as a rectangle round the
+  footprint, so a turning robot sweeps that rectangle's circumcircle) is free, and may move freely inside
+  one connected region of such centres;
 * it may drive straight along a *lane* (a rectangle as wide as the footprint + 2 x margin, as long as the
   segment + the footprint length) that is free, between two such regions (a doorway, a narrow corridor);
 * a push: the robot stands ``PUSH_BACKOFF`` m behind the pushed face (the arm pusher's TCP reach), reaches
@@ -41,8 +43,10 @@ from shapely.strtree import STRtree
 
 FOOTPRINT = (0.9, 0.6)
 MARGIN = 0.1
-#: A robot centred in a free disc of this radius can turn on the spot.
-TURN_RADIUS = math.hypot(FOOTPRINT[0] / 2, FOOTPRINT[1] / 2) + MARGIN
+#: A robot centred in a free disc of this radius can turn on the spot, its margin rectangle included
+#: (hypot(0.55, 0.40) = 0.680 m; the footprint's own diagonal plus a round margin, 0.641 m, is not enough
+#: for a planner that inflates the footprint by a rectangle, as ours does).
+TURN_RADIUS = math.hypot(FOOTPRINT[0] / 2 + MARGIN, FOOTPRINT[1] / 2 + MARGIN)
 LANE_WIDTH = FOOTPRINT[1] + 2 * MARGIN
 #: Base centre behind the pushed face: the arm pusher's nominal TCP reach (``ROBOT.push_tcp_forward``).
 PUSH_BACKOFF = 0.62
