@@ -10,10 +10,10 @@ import xml.etree.ElementTree as ET
 import pytest
 from mission_helpers import namo_bt
 from namo_bt.trees import tree_path
-from view_helpers import namo_mission
+from view_helpers import recorded_mission_log
 
 from namo_bt.bt.loader import load_tree
-from namo_bt.bt.snapshot import JsonlSink, SnapshotLogger, read_log, replay_states
+from namo_bt.bt.snapshot import read_log, replay_states
 from namo_bt.errors import UserError
 from namo_bt.groot2.btlog import read_btlog, write_btlog
 from namo_bt.nodes import default_registry
@@ -34,12 +34,7 @@ def _read_filelogger2(data: bytes) -> tuple[str, int, list[tuple[int, int, int]]
 
 @pytest.fixture
 def logged(tmp_path):
-    path = tmp_path / "tree.jsonl"
-    sink = JsonlSink(path)
-    m = namo_mission([SnapshotLogger([sink])])
-    assert m.run().status == "SUCCESS"
-    sink.close()
-    return path
+    return recorded_mission_log(tmp_path)
 
 
 def test_btlog_matches_the_snapshot_log(logged, tmp_path):

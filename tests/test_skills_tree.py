@@ -119,23 +119,6 @@ ONLINE_TREE = b"""<?xml version="1.0"?>
                          position_tolerance_m="0.10" yaw_tolerance_deg="10"/>
     </Sequence>
   </BehaviorTree>
-  <TreeNodesModel>
-    <Action ID="Approach">
-      <input_port name="relocation" type="Relocation"/>
-      <input_port name="position_tolerance_m" type="float" default="0.05"/>
-    </Action>
-    <Action ID="MakeContact">
-      <input_port name="relocation" type="Relocation"/>
-      <output_port name="contact_mode" type="ContactMode"/>
-    </Action>
-    <Action ID="PushWithSwitching">
-      <input_port name="relocation" type="Relocation"/>
-      <input_port name="segment" type="FaceSegment"/>
-      <inout_port name="contact_mode" type="ContactMode"/>
-      <input_port name="position_tolerance_m" type="float" default="0.05"/>
-      <input_port name="yaw_tolerance_deg" type="float" default="5.0"/>
-    </Action>
-  </TreeNodesModel>
 </root>
 """
 
@@ -193,14 +176,6 @@ NAV_TREE = b"""<?xml version="1.0"?>
   <BehaviorTree ID="Nav">
     <Navigate name="Navigate" route="{route}" goal="{goal}" position_tolerance_m="0.10" yaw_tolerance_deg="10"/>
   </BehaviorTree>
-  <TreeNodesModel>
-    <Action ID="Navigate">
-      <input_port name="route" type="list[Pose2]"/>
-      <input_port name="goal" type="Pose2"/>
-      <input_port name="position_tolerance_m" type="float" default="0.10"/>
-      <input_port name="yaw_tolerance_deg" type="float" default="10.0"/>
-    </Action>
-  </TreeNodesModel>
 </root>
 """
 
@@ -225,21 +200,6 @@ SWITCH_TREE = b"""<?xml version="1.0"?>
       <SwitchContact name="SwitchContact" relocation="{relocation}" contact_mode="{contact_mode}"/>
     </Sequence>
   </BehaviorTree>
-  <TreeNodesModel>
-    <Action ID="Approach">
-      <input_port name="relocation" type="Relocation"/>
-      <input_port name="position_tolerance_m" type="float" default="0.05"/>
-    </Action>
-    <Action ID="MakeContact">
-      <input_port name="relocation" type="Relocation"/>
-      <output_port name="contact_mode" type="ContactMode"/>
-    </Action>
-    <Action ID="SwitchContact">
-      <input_port name="relocation" type="Relocation"/>
-      <input_port name="segment" type="FaceSegment"/>
-      <inout_port name="contact_mode" type="ContactMode"/>
-    </Action>
-  </TreeNodesModel>
 </root>
 """
 

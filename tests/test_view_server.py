@@ -15,10 +15,10 @@ import urllib.request
 
 import pytest
 from mission_helpers import namo_bt
-from view_helpers import namo_mission
+from view_helpers import namo_mission, recorded_mission_log
 
 from namo_bt.bt.publish import ZenohSnapshotPublisher
-from namo_bt.bt.snapshot import JsonlSink, SnapshotLogger, merge_tick, read_log, replay_states
+from namo_bt.bt.snapshot import SnapshotLogger, merge_tick, read_log, replay_states
 from namo_bt.errors import UserError
 from namo_bt.view.server import ViewServer
 from namo_bt.view.sources import SourceKind, ZenohSource, classify, load_recorded
@@ -33,12 +33,7 @@ def _free_port() -> int:
 
 @pytest.fixture
 def recorded(tmp_path):
-    path = tmp_path / "tree.jsonl"
-    sink = JsonlSink(path)
-    m = namo_mission([SnapshotLogger([sink])])
-    assert m.run().status == "SUCCESS"
-    sink.close()
-    return path
+    return recorded_mission_log(tmp_path)
 
 
 def _get(url: str) -> dict:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from tree_helpers import mission
 
@@ -25,3 +26,15 @@ def namo_mission(hooks: list, push_ticks: int = 6):
     """The mission tree, NAMO strategy with one relocation whose Push runs ``push_ticks`` ticks."""
     planning = ScriptedPlanningService(strategies=["namo"], blockers=["o1"], relocations=[[Relocation("o1")]])
     return mission(planning, script={"Push": ["R" * push_ticks + "S"]}, hooks=hooks)
+
+
+def recorded_mission_log(tmp_path) -> Path:
+    """tree.jsonl of the scripted NAMO mission (the real tree, executive and SnapshotLogger)."""
+    from namo_bt.bt.snapshot import JsonlSink, SnapshotLogger
+
+    path = tmp_path / "tree.jsonl"
+    sink = JsonlSink(path)
+    m = namo_mission([SnapshotLogger([sink])])
+    assert m.run().status == "SUCCESS"
+    sink.close()
+    return path
