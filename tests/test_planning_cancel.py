@@ -80,6 +80,20 @@ def test_relocation_search_stops_at_the_first_cancelled_poll():
         assert after <= checker.calls <= after + 1
 
 
+def _plan_cpu(scene) -> float:
+    """CPU seconds of one whole plan_namo of ``scene`` (run in a fresh thread, as the cancel runs are)."""
+    box: dict = {}
+
+    def work() -> None:
+        plan_namo(scene)
+        box["cpu"] = time.thread_time()
+
+    thread = threading.Thread(target=work)
+    thread.start()
+    thread.join()
+    return box["cpu"]
+
+
 def _cancel_after_cpu(scene, cpu_s: float) -> tuple[str, float | None]:
     """Run plan_namo in a thread, set its cancel flag once the thread used ``cpu_s`` of CPU; return how it
     ended and the thread's CPU time from the cancel request to its end."""
@@ -111,7 +125,9 @@ def _cancel_after_cpu(scene, cpu_s: float) -> tuple[str, float | None]:
 def test_cancelled_plan_namo_stops_within_50_ms_of_cpu():
     scene = load_scene(TINY)
     _cancel_after_cpu(scene, 1.0)                # warm-up: the planner's lazy imports are done
-    for cpu_s in (0.3, 0.8, 1.4, 2.0):
+    total = _plan_cpu(scene)                     # how long a whole plan takes on this machine, now
+    for fraction in (0.15, 0.4, 0.65, 0.9):      # cancel at points spread over that plan
+        cpu_s = fraction * total
         end, after = _cancel_after_cpu(scene, cpu_s)
         assert end == "cancelled" and after is not None, (cpu_s, end)
         assert after < 0.05, f"{after * 1000:.0f} ms of CPU after the cancel request at {cpu_s} s"

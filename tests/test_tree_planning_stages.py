@@ -183,7 +183,7 @@ def test_halting_a_planning_leaf_stops_its_search_within_50_ms_of_cpu():
     future = leaf.future
     assert future is not None and leaf.status == py_trees.common.Status.RUNNING
     start = _worker_cpu()
-    while not future.done() and _worker_cpu() - start < 1.0:        # one CPU second into the search
+    while not future.done() and _worker_cpu() - start < 0.5:        # half a CPU second into the search
         time.sleep(0.01)
         ex.tick()
     assert not future.done()
