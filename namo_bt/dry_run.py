@@ -98,12 +98,17 @@ def _navigate(world: DryRunWorld, ports: Any) -> str:
     return f"robot at ({target.x:.2f}, {target.y:.2f})"
 
 
-def _approach(world: DryRunWorld, ports: Any) -> str:
-    rel = ports.get("relocation")
-    if rel is None:
-        return ""
-    world.robot = rel.approach_pose
-    return f"robot at the approach pose of {rel.obstacle}"
+def _robot_to(pose_attr: str, note: str):
+    """An effect that puts the robot at ``relocation.<pose_attr>`` (Approach, Retreat)."""
+
+    def effect(world: DryRunWorld, ports: Any) -> str:
+        rel = ports.get("relocation")
+        if rel is None:
+            return ""
+        world.robot = getattr(rel, pose_attr)
+        return note.format(box=rel.obstacle)
+
+    return effect
 
 
 def _push(world: DryRunWorld, ports: Any) -> str:
@@ -122,15 +127,9 @@ def _push(world: DryRunWorld, ports: Any) -> str:
     return f"{rel.obstacle} at the end of {segment.label} ({end.x:.2f}, {end.y:.2f})"
 
 
-def _retreat(world: DryRunWorld, ports: Any) -> str:
-    rel = ports.get("relocation")
-    if rel is None:
-        return ""
-    world.robot = rel.robot_after
-    return f"robot retreated from {rel.obstacle}"
-
-
-_EFFECTS = {"Navigate": _navigate, "Approach": _approach, "PushWithSwitching": _push, "Retreat": _retreat}
+_EFFECTS = {"Navigate": _navigate, "PushWithSwitching": _push,
+            "Approach": _robot_to("approach_pose", "robot at the approach pose of {box}"),
+            "Retreat": _robot_to("robot_after", "robot retreated from {box}")}
 
 
 class DryRunSession:
