@@ -20,7 +20,14 @@ from namo_bt.scene import scene_from_dict  # noqa: E402
 
 #: (family, seed): a few seeds per family, sized to keep the module within a couple of minutes
 CASES = [("doorway_tight", 3), ("wide_gap", 4), ("l_corridor", 5), ("against_wall", 6), ("goal_covered", 7),
-         ("rotated", 8)]
+         ("rotated", 8),
+         # failed before: every target outside the one reference corridor was unreachable (the corridor is
+         # a preference, Phi_nav the rule), and the robot's pre-contact pose beside the wall was judged by
+         # the margin-grown disc on the raster
+         ("against_wall", 3100),
+         # failed before: the box, 2 mm below the wall line and 2 cm from the doorway jamb, "had" 2 cm of
+         # clearance, so sliding it under the wall was ruled out
+         ("against_wall", 4201)]
 
 
 def _overlap(a, b) -> float:

@@ -210,3 +210,33 @@ def test_robot_that_cannot_turn_where_it_stands_backs_up_first():
     backed = res.path[first_turn]
     assert backed.distance_to(start) > 0.05                    # it drove before it turned ...
     assert (backed.x - start.x) * math.cos(yaw) + (backed.y - start.y) * math.sin(yaw) < 0   # ... backwards
+
+
+def test_a_turn_the_heading_ring_rules_out_really_sweeps_a_colliding_pose():
+    """The ring prune of analytic shots only drops turns that collide: wherever it says "surely blocked",
+    a densely sampled turn over the same arc hits something."""
+    from namo_bt.planning.hybrid_astar import HybridAStar
+
+    grid = gap_grid(0.8)
+    rng = np.random.default_rng(7)
+    search = HybridAStar(grid, Pose2(1.0, 1.0, 0.0), Pose2(7.0, 3.0, 0.0), FOOTPRINT, MARGIN, deadline=math.inf)
+    ruled_out = 0
+    for _ in range(300):
+        x, y = rng.uniform(3.2, 4.8), rng.uniform(0.5, 3.5)
+        yaw0, delta = rng.uniform(-math.pi, math.pi), rng.uniform(-2 * math.pi, 2 * math.pi)
+        if not search.turn_surely_blocked(x, y, yaw0, delta):
+            continue
+        ruled_out += 1
+        yaws = yaw0 + delta * np.linspace(0.0, 1.0, 721)
+        dense = np.column_stack([np.full_like(yaws, x), np.full_like(yaws, y), yaws])
+        assert not grid.poses_free(dense, FOOTPRINT, MARGIN).all(), (x, y, yaw0, delta)
+    assert ruled_out > 20                      # the test exercised the prune
+
+
+def test_goal_beside_a_wall_with_no_room_to_turn_is_entered_straight():
+    """A pose 10 cm from a long wall, facing along it: no turn is possible there or anywhere on
+    its heading line, yet the search reaches it (the ring prune drops the hopeless shots, not the path)."""
+    grid = OccupancyGrid.from_polygons((0, 0, 8, 6), [box(3.0, 2.0, 3.2, 6.0)], 0.05)
+    start, goal = Pose2(6.0, 1.0, 0.0), Pose2(3.6, 4.0, -math.pi / 2)
+    res = plan_path(grid, start, goal, FOOTPRINT, MARGIN)
+    assert_valid(res, grid, start, goal)

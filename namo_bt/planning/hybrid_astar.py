@@ -218,6 +218,11 @@ class HybridAStar:
         shp = grid.shape_for(footprint, margin)
         self.rot_step = min(MAX_ROT_STEP, grid.resolution / shp.corner_radius)
         self.minor = shp.minor
+        #: per goal-side point (the goal, the lead-in points): free flags of a ring of headings, so an
+        #: analytic shot whose last turn there surely collides is dropped before its head is checked
+        self._rings: dict[tuple[float, float], list[int]] = {}
+        self._ring_n = max(16, math.ceil(2.0 * math.pi / self.rot_step))
+        self._lead_lines: dict[tuple[float, float], bool] = {}
         self.expansions = 0
 
     # --- collision helpers -------------------------------------------------------------------------
@@ -233,12 +238,43 @@ class HybridAStar:
             check_cancel(self.cancel, "Hybrid A*")
 
     # --- analytic shot -----------------------------------------------------------------------------
+    def turn_surely_blocked(self, x: float, y: float, yaw0: float, delta: float) -> bool:
+        """True when an in-place turn at a goal-side point (x, y) from ``yaw0`` by ``delta`` sweeps through a
+        blocked heading of the point's ring (then it collides whatever the sampling; False: not known)."""
+        cum = self._rings.get((x, y))
+        n = self._ring_n
+        if cum is None:
+            poses = np.empty((n, 3))
+            poses[:, 0], poses[:, 1] = x, y
+            poses[:, 2] = np.arange(n) * (2.0 * math.pi / n) - math.pi
+            blocked = ~self.grid.poses_free(poses, self.footprint, self.margin)
+            # blocked counts over the ring twice round: any arc is one difference of two entries
+            cum = self._rings[(x, y)] = [0, *np.cumsum(np.concatenate([blocked, blocked])).tolist()]
+        step = 2.0 * math.pi / n
+        lo, hi = sorted(((yaw0 + math.pi) / step, (yaw0 + delta + math.pi) / step))
+        a, b = math.ceil(lo - 1e-9), math.floor(hi + 1e-9)
+        if b < a:
+            return False
+        if b - a + 1 >= n:
+            return cum[n] > 0
+        a0 = a % n
+        return cum[a0 + b - a + 1] - cum[a0] > 0
+
+    def lead_line_free(self, vx: float, vy: float) -> bool:
+        """Whether the straight lead-in from (vx, vy) to the goal along its heading is free (cached)."""
+        free = self._lead_lines.get((vx, vy))
+        if free is None:
+            goal = self.goal
+            free = self._lead_lines[(vx, vy)] = self.free(straight_samples(vx, vy, goal.x, goal.y, goal.yaw))
+        return free
+
     def connect(self, x: float, y: float, yaw: float, tx: float, ty: float, final_yaw: float | None,
-                ) -> _Motion | None:
+                fixed_end: bool = False) -> _Motion | None:
         """Rotate-straight(-rotate) from (x, y, yaw) to (tx, ty[, final_yaw]); None when blocked.
 
         Drives forward or backward (whichever needs less turning first), turns the short way round and,
-        for the final turn only, the long way round when the short one is blocked.
+        for the final turn only, the long way round when the short one is blocked. ``fixed_end``: (tx, ty)
+        is a goal-side point, whose heading ring rules out final turns that surely collide.
         """
         d = math.hypot(tx - x, ty - y)
         if d > 1e-9:
@@ -253,9 +289,11 @@ class HybridAStar:
             d = 0.0
             options = [(0.0, yaw)]
         for delta, facing in options:
+            fin_delta = wrap_angle(final_yaw - facing) if final_yaw is not None else 0.0
+            if fixed_end and self._final_turn(tx, ty, facing, fin_delta) is None:
+                continue
             rot = rotation_samples(x, y, yaw, delta, self.rot_step)
             line = straight_samples(x, y, tx, ty, facing) if d > 0 else np.zeros((0, 3))
-            fin_delta = wrap_angle(final_yaw - facing) if final_yaw is not None else 0.0
             fin = rotation_samples(tx, ty, facing, fin_delta, self.rot_step)
             head = np.concatenate([rot, line])
             if not self.free(head):
@@ -273,24 +311,34 @@ class HybridAStar:
             return _Motion(samples, d + (abs(delta) + abs(fin_delta)) * COARSE.rotation_cost)
         return None
 
+    def _final_turn(self, tx: float, ty: float, facing: float, fin_delta: float) -> float | None:
+        """The final turn at a goal-side point the ring does not rule out: short way, else long way (None:
+        both surely collide)."""
+        if not self.turn_surely_blocked(tx, ty, facing, fin_delta):
+            return fin_delta
+        if abs(fin_delta) < 1e-9:
+            return None
+        long_way = fin_delta - math.copysign(2 * math.pi, fin_delta)
+        return None if self.turn_surely_blocked(tx, ty, facing, long_way) else long_way
+
     def connect_goal(self, x: float, y: float, yaw: float, near: bool) -> tuple[_Motion, tuple | None] | None:
         """Analytic shot to the exact goal pose: rotate-straight-rotate, or (``near`` the goal) via a point on
         the goal's heading line, so a goal that leaves no room to turn (against a wall or a box) is entered
         straight, forwards or backwards. Returns (motion, via pose or None) or None."""
         goal = self.goal
-        direct = self.connect(x, y, yaw, goal.x, goal.y, goal.yaw)
+        direct = self.connect(x, y, yaw, goal.x, goal.y, goal.yaw, fixed_end=True)
         if direct is not None or not near:
             return (direct, None) if direct is not None else None
         c, s = math.cos(goal.yaw), math.sin(goal.yaw)
         for d in GOAL_LEADS:
             for sgn in (1.0, -1.0):
                 vx, vy = goal.x - sgn * d * c, goal.y - sgn * d * s
-                first = self.connect(x, y, yaw, vx, vy, goal.yaw)
+                if not self.lead_line_free(vx, vy):
+                    continue
+                first = self.connect(x, y, yaw, vx, vy, goal.yaw, fixed_end=True)
                 if first is None:
                     continue
                 line = straight_samples(vx, vy, goal.x, goal.y, goal.yaw)
-                if not self.free(line):
-                    continue
                 samples = np.concatenate([first.samples, line])
                 samples[-1] = (goal.x, goal.y, goal.yaw)
                 return _Motion(samples, first.cost + d), (vx, vy, goal.yaw)

@@ -193,6 +193,10 @@ class PushSearch:
         self.box_disc_free = clear + slack > min(size[0], size[1]) / 2.0
         self.robot_disc = min(robot_footprint) / 2.0 + robot_margin
         self.robot_disc_free = clear > self.robot_disc
+        #: least raster clearance of a passable robot-centre cell: the bare footprint's inscribed disc less
+        #: the raster's growth of obstacles (optimistic: a robot inside its safety margin is still legal)
+        self.robot_pass_radius = min(robot_footprint) / 2.0 - (raster.res * math.sqrt(2.0) / 2.0 if exact is not None
+                                                               else 0.0)
         hl, hw = size[0] / 2.0, size[1] / 2.0
         off = self.robot_disc / math.sqrt(2.0) + 0.05
         #: object-frame waypoints the robot passes around each corner when it changes faces
@@ -283,6 +287,13 @@ class PushSearch:
             if all(free(k) for k in way):
                 return True
         return False
+
+    def robot_passable(self, occ: np.ndarray) -> np.ndarray:
+        """Cells of raster ``occ`` (same grid as the search's) where the robot's centre may pass, optimistic
+        (see :attr:`robot_pass_radius`): the map :meth:`approachable_modes` wants."""
+        from scipy import ndimage
+
+        return ndimage.distance_transform_edt(~occ) * self.raster.res > self.robot_pass_radius
 
     def approachable_modes(self, world_free: np.ndarray, robot_pose: Pose2, box_pose: Pose2) -> np.ndarray:
         """(M,) bool: modes whose pre-contact pose lies in the robot's connected free region.

@@ -30,7 +30,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from shapely.geometry import Polygon
+from shapely.geometry import LineString, Polygon
 
 from namo_bt.contact import ContactMode, select_face
 from namo_bt.geometry import Pose2, footprint_polygon, wrap_angle
@@ -133,6 +133,7 @@ class RelocationResult:
     candidates_tried: int = 0
     alternatives: list[Relocation] = field(default_factory=list)   # all verified ones, cheapest first
     bounded: bool = False            # the search stopped on the caller's cost bound
+    corridor_relaxed: bool = False   # no target outside the route corridor: Phi_nav alone decided
 
     @property
     def ok(self) -> bool:
@@ -192,19 +193,33 @@ class _Planner:
                                  exact=exact_grid)
         self.search.set_cancel(nav.cancel)
         full = ObstacleRaster(world.bounds, polys + [self.box.polygon], resolution=0.05)
-        from scipy import ndimage
-
-        disc = min(world.robot.footprint) / 2.0 + pl.safety_margin
-        free = ndimage.distance_transform_edt(~full.occ) * full.res > disc
+        free = self.search.robot_passable(full.occ)
         self.approachable = self.search.approachable_modes(free, robot_pose, self.box.pose)
         self._separation: tuple[str, ...] | None = None
         #: relocations whose J_man reaches this cannot make the hypothesis beat the best plan in hand
         self.cost_bound = math.inf
 
     def current_clearance(self, polys: Sequence[Polygon]) -> float:
-        """Distance (m) from the box to the nearest other obstacle or the map edge (0 when touching)."""
+        """The clearance (m) the box keeps now and may keep when it slides along what it stands against.
+
+        For each obstacle (or side of the map) nearer than the placement clearance: also the gap between
+        it and the box stretched along one of its axes (a slide that way passes it; a stretch that runs
+        into it is no slide past it): a box in a doorway 2 mm below the wall line, 2 cm from the jamb's
+        corner, has 2 mm to the wall it slides under. 0 when touching.
+        """
         poly = self.box.polygon
-        gaps = [poly.distance(p) for p in polys] + [poly.distance(self.bounds_poly.exterior)]
+        x0, y0, x1, y1 = self.world.bounds
+        edges = [LineString(e) for e in (((x0, y0), (x1, y0)), ((x1, y0), (x1, y1)), ((x1, y1), (x0, y1)),
+                                         ((x0, y1), (x0, y0)))]
+        others = [*polys, *edges]      # the map's sides one by one: a box stands against one of them
+        gaps = [poly.distance(p) for p in others]
+        near = [p for p, g in zip(others, gaps, strict=True) if g < self.params.placement_clearance]
+        if near:
+            pose, (length, width) = self.box.pose, self.box.size[:2]
+            reach = 2.0 * max(x1 - x0, y1 - y0)
+            strips = (footprint_polygon(pose, (length + reach, width), 0.0),
+                      footprint_polygon(pose, (length, width + reach), 0.0))
+            gaps += [min((s.distance(p) for s in strips if not s.intersects(p)), default=1.0) for p in near]
         return max(0.0, min(gaps, default=1.0) - 1e-6)
 
     def separation_culprits(self) -> tuple[str, ...]:
@@ -212,10 +227,7 @@ class _Planner:
         reconnects them (else all of them if removing every movable does; else the nearby fixed ones)."""
         if self._separation is not None:
             return self._separation
-        from scipy import ndimage
-
         fixed_polys = [f.polygon for f in self.world.fixed]
-        disc = min(self.world.robot.footprint) / 2.0 + self.world.planner.safety_margin
         q0 = self.box.pose.as_tuple()
         tab = self.search.table
         usable = self.search.robot_free(compose_many(q0, tab.contact)) & self.search.robot_free(
@@ -224,7 +236,7 @@ class _Planner:
         def reaches(without: set[str]) -> bool:
             polys = fixed_polys + [m.polygon for m in self.others if m.id not in without] + [self.box.polygon]
             occ = ObstacleRaster(self.world.bounds, polys, resolution=0.05).occ
-            free = ndimage.distance_transform_edt(~occ) * 0.05 > disc
+            free = self.search.robot_passable(occ)
             return bool((self.search.approachable_modes(free, self.robot_pose, self.box.pose) & usable).any())
 
         single = tuple(m.id for m in self.others if reaches({m.id}))
@@ -440,7 +452,29 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
     check_cancel(nav.cancel, "relocation")
     pl = _Planner(world, obstacle_id, robot_pose, next_goal, protect, ignore, params, nav)
     pl.cost_bound = cost_bound
-    gen = CandidateGenerator(pl.search, pl.box, robot_pose, pl.approachable, pl.exact, world.bounds,
+    out = _search_targets(pl, protect, exclude_targets, progress)
+    if out.ok or out.bounded or protect is None or protect.is_empty:
+        return out
+    # The corridor is a cheap stand-in for "the route stays open"; the real requirement is Phi_nav, which
+    # every candidate is verified against. A box in a doorway that can only be slid along the wall ends
+    # where the one reference route ran (another way through stays open): try again without the corridor.
+    if progress:
+        progress(f"relocate {obstacle_id}: no target outside the route corridor; any target that keeps a "
+                 "route to the goal (Phi_nav)")
+    pl.protect = None
+    relaxed = _search_targets(pl, None, exclude_targets, progress)
+    # the corridor rejections of the first pass were all reconsidered: they explain nothing any more
+    relaxed.rejected = [r for r in out.rejected if r.kind != "in_route_corridor"] + relaxed.rejected
+    relaxed.candidates_tried += out.candidates_tried
+    relaxed.corridor_relaxed = True
+    return relaxed
+
+
+def _search_targets(pl: _Planner, protect: Polygon | None, exclude_targets: Sequence[Pose2],
+                    progress: Callable[[str], None] | None) -> RelocationResult:
+    """Best-first evaluation of the candidate targets outside ``protect`` (see :func:`plan_relocation`)."""
+    params, world, nav, obstacle_id, cost_bound = pl.params, pl.world, pl.nav, pl.oid, pl.cost_bound
+    gen = CandidateGenerator(pl.search, pl.box, pl.robot_pose, pl.approachable, pl.exact, world.bounds,
                              spacing=params.candidate_spacing, yaw_offsets=params.yaw_offsets_deg,
                              clearance=pl.placement_clearance, protect=protect)
     rejected: list[RejectedCandidate] = []

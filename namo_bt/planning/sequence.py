@@ -156,12 +156,12 @@ class BlockerSequencer:
              deps: list[tuple[str, str]]) -> RelocationSequence | None:
         check_cancel(self.nav.cancel, "relocation sequence")
         if i == len(self.blockers):
-            route = self.nav.plan(world, self.scene.robot.start, self.scene.robot.goal)
-            if not route.ok:
-                self._fail(RelocationFailure(f"no route after relocations ({route.status})", blockers=self.blockers,
+            route = self._final_route(world, done)
+            if isinstance(route, str):
+                self._fail(RelocationFailure(f"no route after relocations ({route})", blockers=self.blockers,
                                              reference=self.reference))
                 return None
-            return RelocationSequence(list(done), list(route.path), world, list(aux), list(deps))
+            return RelocationSequence(list(done), route, world, list(aux), list(deps))
         oid = self.blockers[i]
         kwargs = self._kwargs(i)
         bound = self.budget - sum(r.J_man for r in done)
@@ -174,6 +174,28 @@ class BlockerSequencer:
             self._fail(self._blocker_failure(i, world, robot, done, aux, deps, res, bound))
             return None
         return self._branch(i, branches, done, aux, deps)
+
+    def _final_route(self, world: Scene, done: list[Relocation]) -> list[Pose2] | str:
+        """The robot route start -> goal in the world after the relocations, or why there is none.
+
+        A long query through a gap the push just opened may exhaust its search budget although the last
+        relocation's downstream path (Phi_nav, verified in this very world) exists: then the route goes
+        through the robot's pose after that push, start -> there -> goal, and only fails if that leg does.
+        """
+        start, goal = self.scene.robot.start, self.scene.robot.goal
+        route = self.nav.plan(world, start, goal)
+        if route.ok:
+            return list(route.path)
+        last = done[-1] if done else None
+        if route.status == "no_path" or last is None or len(last.downstream_path) < 2:
+            return route.status
+        leg = self.nav.plan(world, start, last.robot_after)
+        if not leg.ok:
+            return route.status
+        if self.progress:
+            self.progress(f"route after relocations: the direct query failed ({route.status}); "
+                          f"through the pose after pushing {last.obstacle}")
+        return list(leg.path) + list(last.downstream_path[1:])
 
     def _branch(self, i: int, branches: list[_Branch], done: list[Relocation], aux: list[str],
                 deps: list[tuple[str, str]]) -> RelocationSequence | None:
