@@ -28,6 +28,7 @@ from typing import Any
 from namo_bt.bt import keys as K
 from namo_bt.bt.service import PlanNamoService
 from namo_bt.bt.substitution import Substitution
+from namo_bt.config import DEFAULTS, NamoConfig
 from namo_bt.errors import UserError
 from namo_bt.mission_hooks import (
     DryRunSleep,
@@ -91,6 +92,7 @@ class MissionConfig:
     main_tree: str | None = None              # BehaviorTree ID to run (default: the file's main tree)
     dry_run: bool = False                     # every skill leaf scripted, no backend (namo_bt.dry_run)
     force: bool = False                       # --out may be a non-empty directory: clear it first
+    configuration: NamoConfig = DEFAULTS      # the tunables (--config FILE; namo_bt.config)
 
 
 #: implementations that need no backend: what a dry run may swap a skill leaf to
@@ -252,7 +254,6 @@ class Mission:
         from namo_bt.bt.snapshot import JsonlSink, SnapshotLogger
         from namo_bt.nodes import default_registry
         from namo_bt.planning.dependencies import default_expander
-        from namo_bt.skills.push_executor import PushConfig
 
         c = self.config
         registry = default_registry()   # ObserveWorld / WorldConsistent read the world source (reconciled)
@@ -263,7 +264,8 @@ class Mission:
                                                expander=default_expander() if c.dependency_expansion else None,
                                                prefer=c.hypothesis, reject=self._reject_input,
                                                pusher=c.plan_pusher or c.pusher,
-                                               prune=c.hypothesis is None)
+                                               prune=c.hypothesis is None,
+                                               settings=c.configuration.planning)
         assert self.out_dir is not None
         self._jsonl = JsonlSink(self.out_dir / "tree.jsonl")
         sinks: list[Any] = [self._jsonl]
@@ -296,7 +298,7 @@ class Mission:
             blackboard={K.SCENE: scene, K.GOAL: scene.robot.goal, K.REPLANS: 0, K.LLM_CALLS: 0},
             hooks=hooks, controller=c.controller, world_source=self.source,
             # lock-step: plan the skills' paths inline, so the world waits for them (reproducible runs)
-            push_config=PushConfig(contact=c.pusher, async_planning=not lockstep),
+            push_config=c.configuration.push_config(contact=c.pusher, async_planning=not lockstep),
         )
         return executive
 
@@ -342,6 +344,7 @@ class Mission:
         c = self.config
         check_options(c)
         scene = c.scene if isinstance(c.scene, Scene) else load_scene(c.scene)
+        scene = c.configuration.scene(scene)      # the configuration's planner weights and margin
         self.scene = scene
         check_pushers(c, scene)
         if c.perception == "apriltag":

@@ -124,7 +124,14 @@ def settings_of(facts: RunFacts) -> dict[str, Any]:
             "hypothesis": c.hypothesis, "perception": c.perception, "planner": c.planner, "seed": c.seed,
             "backend": backend, "ros2": c.ros2, "tree": facts.tree_file, "main_tree": facts.main_tree,
             "physics": facts.physics, "dependency_expansion": c.dependency_expansion,
-            "backend_pid": facts.backend_pid}
+            "backend_pid": facts.backend_pid, "config_file": _config(facts).source}
+
+
+def _config(facts: RunFacts) -> Any:
+    """The mission's NamoConfig (namo_bt.config; the defaults for a config object without one)."""
+    from namo_bt.config import DEFAULTS
+
+    return getattr(facts.config, "configuration", None) or DEFAULTS
 
 
 def build_report(facts: RunFacts) -> MissionReport:
@@ -147,7 +154,8 @@ def build_report(facts: RunFacts) -> MissionReport:
         ticks=outcome.ticks if outcome is not None else 0,
         faults=[str(f) for f in (outcome.faults if outcome is not None else [])],
         execution_failures=list(facts.skill_failures), robot_stopped=facts.robot_stopped,
-        settings=settings_of(facts), substitutions=list(facts.substitutions),
+        settings=settings_of(facts), config=_config(facts).effective(scene),
+        substitutions=list(facts.substitutions),
         input_error=bool(facts.input_error))
     if status == "SUCCESS":
         if goal_reached(report):

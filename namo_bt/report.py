@@ -90,6 +90,7 @@ class MissionReport:
     execution_failures: list[str] = field(default_factory=list)   # skill leaf failures, in order
     robot_stopped: bool | None = None             # zero track speed confirmed by the backend at the end
     settings: dict[str, Any] = field(default_factory=dict)
+    config: dict[str, Any] = field(default_factory=dict)    # the effective tunables (namo_bt.config)
     substitutions: list[dict[str, str]] = field(default_factory=list)   # leaves swapped from their default
     input_error: bool = False                     # the run stopped on bad input found while running (exit 2)
     files: dict[str, str] = field(default_factory=dict)
@@ -143,6 +144,7 @@ class MissionReport:
             "execution_failures": list(self.execution_failures),
             "robot_stopped": self.robot_stopped,
             "settings": dict(self.settings),
+            "config": dict(self.config),
             "substitutions": [dict(x) for x in self.substitutions],
             "files": dict(self.files),
         }

@@ -27,7 +27,7 @@ LAYERS: dict[str, int] = {
     "namo_bt.cli": 6,
     "namo_bt.mission": 5, "namo_bt.backend_session": 5, "namo_bt.dry_run": 5, "namo_bt.run_pictures": 5,
     "namo_bt.nodes": 5, "namo_bt.view": 5, "namo_bt.groot2": 5, "namo_bt.mission_report": 5,
-    "namo_bt.mission_hooks": 5, "namo_bt.mission_input": 5,
+    "namo_bt.mission_hooks": 5, "namo_bt.mission_input": 5, "namo_bt.config": 5,
     "namo_bt.skills": 4, "namo_bt.perception": 4, "namo_bt.world_source": 4,
     "namo_bt.bt": 3,
     "namo_bt.planning": 2, "namo_bt.control": 2, "namo_bt.transport": 2, "namo_bt.llm": 2,

@@ -514,6 +514,11 @@ def summary_markdown(scenes: list[SceneResult], args: argparse.Namespace) -> str
     return "\n\n".join(parts) + "\n"
 
 
+def config_args(path: str | None) -> list[str]:
+    """``--config FILE`` (absolute, the children run elsewhere) for `namo-bt plan`/`run`, or nothing."""
+    return [] if path is None else ["--config", str(Path(path).resolve())]
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--per-family", type=int, default=10, help="scenes per family (default 10)")
@@ -528,6 +533,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--no-scale", action="store_true", help="skip the large_room scale curve")
     ap.add_argument("--plan-arg", action="append", default=[], metavar="ARG",
                     help="extra argument for `namo-bt plan`/`run` (repeatable), e.g. --plan-arg=--pusher=body")
+    ap.add_argument("--config", metavar="FILE", help="tunables file passed to `namo-bt plan`/`run` (--config)")
     return ap.parse_args(argv)
 
 
@@ -539,7 +545,7 @@ def main(argv: list[str] | None = None) -> int:
     families = gen_scenes.parse_families(args.families)
     scenes = make_scenes(out, families, args.per_family, args.seed, not args.no_scale)
     print(f"{len(scenes)} scenes in {out / 'scenes'}; planning" + (" and running" if args.run else ""), flush=True)
-    opt = Options(out, args.timeout, args.run, args.run_all, args.physics, list(args.plan_arg))
+    opt = Options(out, args.timeout, args.run, args.run_all, args.physics, list(args.plan_arg) + config_args(args.config))
     results = run_all(scenes, opt, args.jobs)
     text = summary_markdown(results, args)
     (out / "summary.md").write_text(text)

@@ -22,6 +22,8 @@ from pathlib import Path
 
 from namo_bt.sim.physics import PHYSICS_PRESETS
 
+from namo_bt.config import CONFIG_HELP, DEFAULTS, NamoConfig, load_config
+from namo_bt.errors import UserError
 from namo_bt.mission import Mission, MissionConfig
 from namo_bt.report import MissionReport
 from namo_bt.scene import builtin_scene_names
@@ -37,13 +39,13 @@ FIG8_RUNS = (("lcr", "lcr", None, "discrete contact (L/C/R), planner's choice"),
 
 def run_one(scene: str, out: Path, *, controller: str, pusher: str = "lcr", plan_pusher: str | None = None,
             hypothesis: str | None = None, timeout_s: float, pictures: bool,
-            physics: str = "default") -> MissionReport:
+            physics: str = "default", configuration: NamoConfig = DEFAULTS) -> MissionReport:
     planned = f", planned for {plan_pusher}" if plan_pusher and plan_pusher != pusher else ""
     print(f"[bench] {scene} (pusher {pusher}{planned}{', ' + hypothesis if hypothesis else ''}) ...",
           file=sys.stderr, flush=True)
     config = MissionConfig(scene=scene, out_dir=out, controller=controller, pusher=pusher, plan_pusher=plan_pusher,
                            hypothesis=hypothesis, quiet=True, pictures=pictures, animation=False, timeout_s=timeout_s,
-                           physics=physics)
+                           physics=physics, configuration=configuration)
     report = Mission(config).run()
     if report.exit_code in (130, 143):              # Ctrl-C / SIGTERM: stop the whole benchmark
         raise SystemExit(report.exit_code)
@@ -97,14 +99,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markdown", metavar="FILE.md", help="also write the tables to FILE.md")
     ap.add_argument("--physics", default="default", choices=tuple(PHYSICS_PRESETS),
                     help="physics preset of the spawned simulator (default default)")
+    ap.add_argument("--config", metavar="FILE", help=CONFIG_HELP)
     args = ap.parse_args(argv)
+    try:
+        tunables = load_config(args.config)
+    except UserError as exc:
+        print(f"bench_mission: {exc}", file=sys.stderr)
+        return 2
     out = Path(args.out)
     scenes = args.scenes.split(",") if args.scenes else builtin_scene_names()
     t0 = time.monotonic()
     parts = []
     if not args.skip_scenes:
         reports = [run_one(s, out / s, controller=args.controller, timeout_s=args.timeout,
-                           pictures=not args.no_pictures, physics=args.physics) for s in scenes]
+                           pictures=not args.no_pictures, physics=args.physics, configuration=tunables)
+                   for s in scenes]
         parts.append(f"### Built-in scenes (controller {args.controller}, lock-step PyBullet, {args.physics} physics)"
                      f"\n\n" + scene_table(reports))
     if not args.skip_fig8:
@@ -113,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
             name = f"fig8-{pusher}-plan-{plan_pusher}-{hyp or 'auto'}"
             rows.append((label, run_one(FIG8_SCENE, out / name, controller=args.controller, pusher=pusher,
                                         plan_pusher=plan_pusher, hypothesis=hyp, timeout_s=args.timeout,
-                                        pictures=not args.no_pictures, physics=args.physics)))
+                                        pictures=not args.no_pictures, physics=args.physics,
+                                        configuration=tunables)))
         parts.append(f"### Fig. 8: {FIG8_SCENE}, discrete contact vs robot-body pushing\n\n" + fig8_table(rows))
     text = "\n\n".join(parts) + f"\n\n(total wall time {time.monotonic() - t0:.0f} s)\n"
     print(text)

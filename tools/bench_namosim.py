@@ -208,6 +208,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--jobs", type=int, default=1, help="scenes in parallel (default 1)")
     ap.add_argument("--plan-arg", action="append", default=[], metavar="ARG",
                     help="extra argument for `namo-bt plan`/`run` (repeatable)")
+    ap.add_argument("--config", metavar="FILE", help="tunables file passed to `namo-bt plan`/`run` (--config)")
     ap.add_argument("--no-body-fallback", action="store_true",
                     help="do not re-plan with --pusher body when the scene's robot cannot carry the arm")
     return ap.parse_args(argv)
@@ -247,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     for sub in ("plans", "runs"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     print(f"{len(files)} scene files in {src}; peer figures for {len(peers)} scenes from {readme}", flush=True)
-    opt = bg.Options(out, args.timeout, args.run, False, args.physics, list(args.plan_arg))
+    opt = bg.Options(out, args.timeout, args.run, False, args.physics, list(args.plan_arg) + bg.config_args(args.config))
     results = run_files(files, opt, args.jobs, not args.no_body_fallback)
     head = ["scene", "robot", "namosim (peer)", "peer first plan s", "peer moved", "namo-bt plan (ours)", "plan s",
             "boxes moved", "ours vs peer", "namo-bt earlier (README)"] + (["run", "sim s"] if args.run else [])

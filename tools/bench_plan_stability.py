@@ -18,6 +18,7 @@ import random
 import sys
 import time
 
+from namo_bt.config import CONFIG_HELP, load_config
 from namo_bt.geometry import Pose2
 from namo_bt.planning.namo import plan_namo
 from namo_bt.scene import builtin_scene_names, load_scene
@@ -56,16 +57,20 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--scenes", help="comma-separated scene names (default: all built-in)")
+    ap.add_argument("--config", metavar="FILE", help=CONFIG_HELP)
     args = ap.parse_args(argv)
+    config = load_config(args.config)
+    settings = config.planning
     names = args.scenes.split(",") if args.scenes else builtin_scene_names()
     print("| scene | reference choice | identical / perturbed | wall s |")
     print("|---|---|---|---|")
     flips = 0
     for name in names:
-        scene = load_scene(name)
+        scene = config.scene(load_scene(name))
         t0 = time.perf_counter()
-        reference = choice(plan_namo(scene))
-        kept = sum(same(choice(plan_namo(perturbed(scene, seed))), reference) for seed in range(args.seeds))
+        reference = choice(plan_namo(scene, settings=settings))
+        kept = sum(same(choice(plan_namo(perturbed(scene, seed), settings=settings)), reference)
+                   for seed in range(args.seeds))
         flips += args.seeds - kept
         label = reference[0] or "none"
         boxes = ", ".join(f"{b} -> ({t.x:.2f}, {t.y:.2f})" for b, t in reference[1]) or "-"

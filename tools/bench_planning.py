@@ -15,13 +15,14 @@ import statistics
 import time
 
 from namo_bt.cli.plan import build_expander
+from namo_bt.config import CONFIG_HELP, load_config
 from namo_bt.planning.grid import OccupancyGrid
 from namo_bt.planning.namo import plan_namo
 from namo_bt.planning.navigation import plan_path
 from namo_bt.scene import builtin_scene_names, load_scene
 
 
-def bench_query(scene, planner: str, repeats: int) -> tuple[float, float, str, float]:
+def bench_query(scene, planner: str, repeats: int, search=None) -> tuple[float, float, str, float]:
     """Median query wall time (s), median path length (m), status and median CPU time (s) for start -> goal
     with all movables removed."""
     empty = scene.without_movables()
@@ -31,7 +32,7 @@ def bench_query(scene, planner: str, repeats: int) -> tuple[float, float, str, f
         g = grid.fresh_copy()   # no warm planner caches
         t0, c0 = time.perf_counter(), time.process_time()
         res = plan_path(g, scene.robot.start, scene.robot.goal, scene.robot.footprint,
-                        scene.planner.safety_margin, planner=planner, time_limit=30.0, seed=k)
+                        scene.planner.safety_margin, planner=planner, time_limit=30.0, seed=k, search=search)
         times.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
         status = res.status
@@ -46,18 +47,20 @@ def main() -> None:
     ap.add_argument("scenes", nargs="*", help="built-in scene names (default: all)")
     ap.add_argument("--repeats", type=int, default=7, help="navigation queries per planner (default 7)")
     ap.add_argument("--plan-repeats", type=int, default=1, help="full plans per scene (default 1)")
+    ap.add_argument("--config", metavar="FILE", help=CONFIG_HELP)
     args = ap.parse_args()
+    config = load_config(args.config)
     names = args.scenes or builtin_scene_names()
     print(f"{'scene':24s} {'HA* med ms':>10s} {'HA* cpu ms':>10s} {'HA* len':>8s} {'OMPL med ms':>11s} {'OMPL len':>9s} "
           f"{'plan wall s':>11s} {'plan cpu s':>10s} {'queries':>7s}  hypotheses (J_nav / J_man / J_total)")
     for name in names:
-        scene = load_scene(name)
-        ha_t, ha_len, _, ha_cpu = bench_query(scene, "hybrid-astar", args.repeats)
+        scene = config.scene(load_scene(name))
+        ha_t, ha_len, _, ha_cpu = bench_query(scene, "hybrid-astar", args.repeats, config.planning.search.passes)
         om_t, om_len, _, _ = bench_query(scene, "ompl", max(3, args.repeats // 2))
         walls, cpus, plan = [], [], None
         for _ in range(args.plan_repeats):
             w0, c0 = time.perf_counter(), time.process_time()
-            plan = plan_namo(scene, expander=build_expander(disabled=False))
+            plan = plan_namo(scene, expander=build_expander(disabled=False), settings=config.planning)
             walls.append(time.perf_counter() - w0)
             cpus.append(time.process_time() - c0)
         hyps = []

@@ -172,6 +172,7 @@ class PlanNamoService:
     plans: list[Any] = field(default_factory=list)
     pusher: str = "lcr"          # plan relocations for this pusher's contact modes (namo_bt.pushers)
     prune: bool = True           # skip hypotheses that cannot beat the best plan (off to force one)
+    settings: Any = None         # PlanningSettings (relocation, navigation, search passes); None: defaults
 
     # --- hooks for a mission-level service ------------------------------------------------------------
     def _plan(self, scene: Any, world: Any, expander: Any = None, cancel: CancelChecker | None = None) -> Any:
@@ -179,7 +180,7 @@ class PlanNamoService:
         from namo_bt.planning.namo import plan_namo
 
         return plan_namo(scene_with_world(scene, world), planner=self.planner, seed=self.seed, expander=expander,
-                         pusher=self.pusher, prune=self.prune, cancel=cancel)
+                         pusher=self.pusher, prune=self.prune, cancel=cancel, settings=self.settings)
 
     def starts(self, scene: Any, world: Any) -> Iterator[Any]:
         """The worlds a relocation is planned from, in order, until one works (here: the observed one)."""
@@ -189,7 +190,7 @@ class PlanNamoService:
         from namo_bt.planning.stages import planning_context
 
         return planning_context(world_scene, planner=self.planner, seed=self.seed, pusher=self.pusher,
-                                expander=expander, cancel=cancel)
+                                expander=expander, cancel=cancel, settings=self.settings)
 
     @staticmethod
     def _reasons(plan: Any) -> str:

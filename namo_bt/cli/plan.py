@@ -11,6 +11,7 @@ import json
 import sys
 from pathlib import Path
 
+from namo_bt.config import CONFIG_HELP, load_config
 from namo_bt.errors import UserError
 from namo_bt.planning import dependencies
 from namo_bt.pushers import PUSHERS, scene_pusher
@@ -32,6 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-prune", action="store_true",
                         help="expand every hypothesis fully, even those whose lower bound on J_total cannot beat "
                              "the best plan found (slower; the selected plan is the same)")
+    parser.add_argument("--config", metavar="FILE", help=CONFIG_HELP)
     parser.add_argument("--quiet", "-q", action="store_true", help="no progress messages on stderr")
     dependencies.add_llm_arguments(parser)
 
@@ -50,7 +52,8 @@ def _check_writable(path: str | None, what: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    scene = load_scene(args.scene)
+    config = load_config(args.config)
+    scene = config.scene(load_scene(args.scene))
     scene_pusher(args.pusher, scene)      # a robot too small for the arm: refuse an arm pusher
     _check_writable(args.json, "--json")
     _check_writable(args.plot, "--plot")
@@ -63,14 +66,15 @@ def run(args: argparse.Namespace) -> int:
     expander = dependencies.expander_from_args(args)
     try:
         plan = plan_namo(scene, planner=args.planner, seed=args.seed, expander=expander, progress=progress,
-                         pusher=args.pusher, prune=not args.no_prune)
+                         pusher=args.pusher, prune=not args.no_prune, settings=config.planning)
     finally:
         if expander is not None and hasattr(expander, "close"):
             expander.close()
     print(plan.table())
     if args.json:
         try:
-            Path(args.json).write_text(json.dumps(plan.to_json(), indent=1) + "\n", encoding="utf-8")
+            data = {**plan.to_json(), "config_file": args.config, "config": config.effective(scene)}
+            Path(args.json).write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
         except OSError as exc:
             raise UserError(f"--json {args.json}: cannot write ({exc})") from None
     if args.plot:

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from namo_bt.cli.tree import add_substitution_arguments, substitution_from_args
+from namo_bt.config import CONFIG_HELP, load_config
 from namo_bt.mission import Mission, MissionConfig
 from namo_bt.mission_input import CONTROLLERS, PLANNERS
 from namo_bt.pushers import PUSHERS
@@ -65,6 +66,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "default: the preset named default)")
     parser.add_argument("--no-dependency-expansion", action="store_true",
                         help="never try auxiliary relocations (the LLM fallback branch fails at once)")
+    parser.add_argument("--config", metavar="FILE", help=CONFIG_HELP + "; report.json holds the effective one")
     parser.add_argument("--timeout", type=float, metavar="S",
                         help="stop the mission after S seconds of wall-clock time (status LIMIT, exit 1)")
     parser.add_argument("--sim-timeout", type=float, metavar="S",
@@ -88,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
         timeout_s=args.timeout, sim_timeout_s=args.sim_timeout, robot=args.robot, quiet=args.quiet, verbose=args.verbose,
         pictures=not args.no_pictures, animation=not (args.no_pictures or args.no_gif),
         tree=args.tree, main_tree=args.main_tree, dry_run=args.dry_run, force=args.force,
+        configuration=load_config(args.config),
     )
     views = attach_from_args(args)          # --view / --view-listen: live viewers of this mission
     config.hooks += views.hooks

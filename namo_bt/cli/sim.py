@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ros2", nargs="?", const="", metavar="FILE",
                         help="also serve the world as a ROS 2 robot over rmw_zenoh (robot file FILE, default: the "
                              "built-in one; implies --realtime at the file's control rate)")
+    parser.add_argument("--config", metavar="FILE",
+                        help="the tunables file of plan/run (namo_bt/config_default.yaml), checked here so that one "
+                             "file serves every command; none of its namespaces concerns the simulator")
     parser.add_argument("--quiet", action="store_true", help="log warnings only")
 
 
@@ -55,6 +58,10 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--poll-ms must be between 0 and 1000")
     if args.gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise UserError("--gui needs a display (DISPLAY is not set); run without --gui")
+    if args.config is not None:
+        from namo_bt.config import load_config
+
+        load_config(args.config)          # bad tunables fail here, as in plan and run (exit 2)
     scene = load_scene(args.scene)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, stream=sys.stderr,
                         format="%(asctime)s %(name)s %(levelname)s: %(message)s")

@@ -26,6 +26,7 @@ from namo_bt.planning.cancel import CancelChecker
 from namo_bt.planning.hypotheses import Hypothesis, NamoPlan
 from namo_bt.planning.relocation import RelocationParams
 from namo_bt.planning.sequence import Expander, Progress
+from namo_bt.planning.settings import PlanningSettings
 from namo_bt.planning.stages import (
     ROUTE_BOUND_FACTOR,
     ROUTE_STEP,
@@ -42,10 +43,10 @@ __all__ = ["ROUTE_BOUND_FACTOR", "ROUTE_STEP", "ROUTE_TURN", "Expander", "Hypoth
 
 
 def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, expander: Expander | None = None,
-              progress: Progress | None = None, max_reference_paths: int = 3,
-              params: RelocationParams | None = None, nav_time_limit: float = 30.0,
+              progress: Progress | None = None, max_reference_paths: int | None = None,
+              params: RelocationParams | None = None, nav_time_limit: float | None = None,
               pusher: str | Pusher | None = None, prune: bool = True,
-              cancel: CancelChecker | None = None) -> NamoPlan:
+              cancel: CancelChecker | None = None, settings: PlanningSettings | None = None) -> NamoPlan:
     """Plan a NAMO mission: all hypotheses of Eq. 2 and the selection of Eq. 3 (see module docstring).
 
     ``pusher`` (``lcr`` | ``center`` | ``body`` or a :class:`~namo_bt.pushers.Pusher`) replaces the pusher of
@@ -58,11 +59,18 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
     and seed; ``nav_time_limit`` (s) is only a safety net per navigation query (reported as ``timeout``).
     ``cancel``: polled by every search; once it returns True the call raises
     :class:`~namo_bt.planning.cancel.PlanningCancelled`.
+
+    ``settings`` (:class:`~namo_bt.planning.settings.PlanningSettings`, e.g. from ``namo-bt plan --config``)
+    supplies the relocation parameters, navigation options (time limit 30 s, 3 reference paths by default)
+    and search passes; ``params``, ``nav_time_limit`` and ``max_reference_paths``, when given, override it.
     """
     t0 = time.perf_counter()
+    settings = settings or PlanningSettings()
     ctx = planning_context(scene, planner=planner, seed=seed, params=params, pusher=pusher,
-                           nav_time_limit=nav_time_limit, expander=expander, progress=progress, cancel=cancel)
-    plan = decide_detour_or_interact(scene, ctx, prune=prune, max_reference_paths=max_reference_paths)
+                           nav_time_limit=nav_time_limit, expander=expander, progress=progress, cancel=cancel,
+                           settings=settings)
+    refs = settings.navigation.max_reference_paths if max_reference_paths is None else max_reference_paths
+    plan = decide_detour_or_interact(scene, ctx, prune=prune, max_reference_paths=refs)
     total = time.perf_counter() - t0
     plan.timing_s = {"total": total}
     ctx.progress(f"done in {total:.2f} s ({plan.nav_queries} navigation queries)")

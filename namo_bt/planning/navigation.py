@@ -20,12 +20,16 @@ import statistics
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.cancel import CancelChecker
 from namo_bt.planning.grid import OccupancyGrid
+
+if TYPE_CHECKING:
+    from namo_bt.planning.hybrid_astar import SearchConfig
 
 PLANNERS = ("hybrid-astar", "ompl")
 STATUSES = ("ok", "no_path", "timeout", "invalid_start", "invalid_goal")
@@ -66,7 +70,8 @@ def poses_from_array(arr: np.ndarray) -> list[Pose2]:
 
 def plan_path(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float], margin: float, *,
               planner: str = "hybrid-astar", time_limit: float = 2.0, seed: int = 0,
-              max_expansions: int | None = None, cancel: CancelChecker | None = None) -> NavResult:
+              max_expansions: int | None = None, cancel: CancelChecker | None = None,
+              search: Sequence[SearchConfig] | None = None) -> NavResult:
     """Plan a collision-free path from ``start`` to exactly ``goal`` (see :func:`plan_between`).
 
     A start or goal that is collision-free but inside the margin is left (entered) along the short
@@ -83,7 +88,7 @@ def plan_path(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[f
     if tail is None:
         return NavResult("invalid_goal", planner=planner, reason=_no_way_out("goal", goal, margin))
     res = plan_between(grid, start_used, goal_used, footprint, margin, planner=planner, time_limit=time_limit,
-                       seed=seed, max_expansions=max_expansions, cancel=cancel)
+                       seed=seed, max_expansions=max_expansions, cancel=cancel, search=search)
     if not res.ok or (len(lead) == 1 and len(tail) == 1):
         return res
     path = lead[:-1] + res.path + tail[::-1][1:]
@@ -110,7 +115,8 @@ def _no_way_out(label: str, pose: Pose2, margin: float) -> str:
 
 def plan_between(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float], margin: float,
                  *, planner: str = "hybrid-astar", time_limit: float = 2.0, seed: int = 0,
-                 max_expansions: int | None = None, cancel: CancelChecker | None = None) -> NavResult:
+                 max_expansions: int | None = None, cancel: CancelChecker | None = None,
+                 search: Sequence[SearchConfig] | None = None) -> NavResult:
     """Plan a collision-free path from ``start`` to exactly ``goal`` for the footprint grown by ``margin``.
 
     Hybrid A* is bounded by expansion budgets (default: its passes' own; ``max_expansions`` caps them all),
@@ -118,6 +124,7 @@ def plan_between(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tupl
     With the default budgets, a Hybrid A* query that runs out of budget falls back to OMPL seeded with
     ``seed`` and bounded by a check budget (also reproducible). ``cancel`` (see
     :mod:`namo_bt.planning.cancel`) stops either planner with :class:`~namo_bt.planning.cancel.PlanningCancelled`.
+    ``search``: the Hybrid A* passes (default: its coarse and fine ones, ``namo_bt.planning.settings``).
     """
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner '{planner}' (choose from {', '.join(PLANNERS)})")
@@ -125,8 +132,9 @@ def plan_between(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tupl
     if planner == "hybrid-astar":
         from namo_bt.planning.hybrid_astar import plan_hybrid_astar
 
+        passes = {"configs": tuple(search)} if search else {}
         out = plan_hybrid_astar(grid, start, goal, footprint, margin, time_limit, max_expansions=max_expansions,
-                                cancel=cancel)
+                                cancel=cancel, **passes)
         status, poses, expansions, reason = out.status, out.poses, out.expansions, out.reason
         if status == "timeout" and max_expansions is None and "budget" in reason:
             # the lattices missed a passage (or a long detour): a seeded, check-bounded OMPL run as the

@@ -37,6 +37,7 @@ from namo_bt.planning.sequence import (
     RelocationFailure,
     RelocationSequence,
 )
+from namo_bt.planning.settings import PlanningSettings
 from namo_bt.planning.world_nav import NavContext
 from namo_bt.pushers import Pusher
 from namo_bt.scene import Scene
@@ -71,13 +72,20 @@ class PlanningContext:
 
 def planning_context(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0,
                      params: RelocationParams | None = None, pusher: str | Pusher | None = None,
-                     nav_time_limit: float = 30.0, expander: Expander | None = None,
-                     progress: Progress | None = None, cancel: CancelChecker | None = None) -> PlanningContext:
+                     nav_time_limit: float | None = None, expander: Expander | None = None,
+                     progress: Progress | None = None, cancel: CancelChecker | None = None,
+                     settings: PlanningSettings | None = None) -> PlanningContext:
     """A context for planning in ``scene``: ``pusher`` (``lcr`` | ``center`` | ``body`` or a Pusher) replaces
     the pusher of ``params``, fitted to the scene's robot; ``nav_time_limit`` (s) is only a safety net per
-    navigation query (every search is bounded by effort)."""
-    nav = NavContext(planner=planner, seed=seed, time_limit=nav_time_limit, cancel=cancel)
-    params = (params or RelocationParams()).for_pusher(pusher)
+    navigation query (every search is bounded by effort). ``settings`` (default: the planner's defaults)
+    gives the navigation options, the search passes, and the relocation parameters unless ``params`` is
+    given; ``nav_time_limit`` when given overrides its time limit."""
+    settings = settings or PlanningSettings()
+    navp = settings.navigation
+    limit = navp.time_limit if nav_time_limit is None else nav_time_limit
+    nav = NavContext(planner=planner, seed=seed, time_limit=limit, resolution=navp.grid_resolution,
+                     cancel=cancel, search=settings.search.passes)
+    params = (params or settings.relocation).for_pusher(pusher)
     params = params.for_pusher(params.pusher.on(scene.robot.geometry))   # the scene's robot pushes
     return PlanningContext(nav, params, expander, progress or _quiet)
 

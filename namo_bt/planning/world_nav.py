@@ -40,6 +40,8 @@ class NavContext:
     _stamp_cache: dict = field(default_factory=dict, repr=False)   # rasterised boxes by pose
     #: the caller's cancel checker (:mod:`namo_bt.planning.cancel`), polled by every query of this context
     cancel: CancelChecker | None = field(default=None, repr=False)
+    #: the Hybrid A* passes of every query (None: the planner's defaults; see namo_bt.planning.settings)
+    search: tuple | None = field(default=None, repr=False)
 
     def maybe_connected(self, grid: OccupancyGrid, start: Pose2, goal: Pose2, radius: float) -> bool:
         """False only when no path can exist: start and goal are not connected even for the footprint's
@@ -126,7 +128,7 @@ class NavContext:
                              reason="start and goal lie in different free regions (inscribed-disc check)")
         return plan_path(grid, start, goal, world.robot.footprint, world.planner.safety_margin,
                          planner=self.planner, time_limit=limit, seed=self.seed, max_expansions=max_expansions,
-                         cancel=self.cancel)
+                         cancel=self.cancel, search=self.search)
 
 
 def forbidden_mask(grid: OccupancyGrid, polygons: Sequence[Polygon], allowed: Polygon | None) -> np.ndarray:
