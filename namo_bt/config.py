@@ -9,7 +9,7 @@ its keys onto that dataclass's fields (SI units and radians, as in the code, unl
                       set keys override the scene file's own ``planner:`` section, the rest keep the scene's
 ``relocation``        candidate targets and their checks (:class:`~namo_bt.planning.relocation.RelocationParams`)
 ``push_search``       the object push-path search (:class:`~namo_bt.planning.push_search.PushSearchParams`)
-``search.coarse``,    the two Hybrid A* passes of every planner navigation query
+``search.coarse``,    the two Hybrid A* passes of every navigation query, the planner's and the skills'
 ``search.fine``       (:class:`~namo_bt.planning.hybrid_astar.SearchConfig`)
 ``navigation``        the planner's navigation queries (:class:`~namo_bt.planning.settings.NavigationParams`)
 ``push_execution``    the pushing skills (:class:`~namo_bt.skills.push_config.PushConfig`, with the nested
@@ -80,14 +80,14 @@ SECTIONS: tuple[Section, ...] = (
             doc="candidate targets of a relocation"),
     Section("push_search", PushSearchParams(), fixed={"pusher": "--pusher / --plan-pusher"},
             doc="object push-path search (the pusher is --pusher's)"),
-    Section("search.coarse", COARSE, doc="first Hybrid A* pass of every planner navigation query"),
+    Section("search.coarse", COARSE, doc="first Hybrid A* pass of every navigation query (planner and skills)"),
     Section("search.fine", FINE, doc="second pass, when the coarse one fails"),
     Section("navigation", NavigationParams(), doc="the planner's navigation queries"),
     Section("push_execution", PushConfig(),
             fixed={"contact": "--pusher", "async_planning": "the backend (inline when lock-step)",
                    "control_dt": "the backend's control period", "standoff": "push_search.standoff",
                    "accept_position_tolerance": "push_search.pos_tol",
-                   "accept_yaw_tolerance": "push_search.yaw_tol"},
+                   "accept_yaw_tolerance": "push_search.yaw_tol", "search": "the search namespace"},
             doc="the pushing skills (stand-off and acceptance tolerances are push_search's)"),
 )
 
@@ -126,7 +126,8 @@ class NamoConfig:
         """The pushing skills' tunables for pusher ``contact``, sharing the push search's tolerances."""
         ps = self.push_search
         return replace(self.section("push_execution"), contact=contact, async_planning=async_planning,
-                       standoff=ps.standoff, accept_position_tolerance=ps.pos_tol, accept_yaw_tolerance=ps.yaw_tol)
+                       standoff=ps.standoff, accept_position_tolerance=ps.pos_tol, accept_yaw_tolerance=ps.yaw_tol,
+                       search=self.planning.search.passes)
 
     def scene(self, scene: Scene) -> Scene:
         """``scene`` with the ``planner`` namespace's values over its own planner section."""

@@ -40,7 +40,7 @@ push_search:  # object push-path search (the pusher is --pusher's)
   budget_per_metre: 90.0  # expansion budget grows with the target distance
 
 search:
-  coarse:  # first Hybrid A* pass of every planner navigation query
+  coarse:  # first Hybrid A* pass of every navigation query (planner and skills)
     lattice: 0.1  # lattice spacing (m)
     step: 0.4  # target length of a straight primitive (m)
     heuristic_resolution: 0.2

@@ -36,10 +36,12 @@ class NavigatePhase:
     PROGRESS_TIME_S = 30.0
 
     def __init__(self, scene: Scene, goal: Pose2, route: list[Pose2], position_tolerance: float,
-                 yaw_tolerance: float, margin: float = 0.05, time_limit: float = 2.0) -> None:
+                 yaw_tolerance: float, margin: float = 0.05, time_limit: float = 2.0,
+                 search: tuple = ()) -> None:
         self.scene, self.goal, self.route = scene, goal, list(route)
         self.params = FollowParams(position_tolerance=position_tolerance, yaw_tolerance=yaw_tolerance)
         self.margin, self.time_limit = margin, time_limit
+        self.search = search                  # Hybrid A* passes (empty: the defaults; PushConfig.search)
         self.follower: PathFollower | None = None
         self._future: Future | None = None
         self._cancel = CancelFlag()           # set by cancel(): stops the planner call in the worker
@@ -55,6 +57,7 @@ class NavigatePhase:
         grid = OccupancyGrid.from_scene(world)
         for margin in (self.margin, 0.0):
             res = plan_path(grid, start, self.goal, world.robot.footprint, margin, time_limit=self.time_limit,
+                            search=self.search or None,
                             cancel=self._cancel)
             if res.ok:
                 return res.path
@@ -104,4 +107,5 @@ class NavigateSkill(RobotSkill):
         if scene is None:
             raise ValueError(f"{self.name}: no scene to plan in")
         return NavigatePhase(scene, goal, route, float(self.ports.get("position_tolerance_m", 0.10)),
-                             math.radians(float(self.ports.get("yaw_tolerance_deg", 10.0))))
+                             math.radians(float(self.ports.get("yaw_tolerance_deg", 10.0))),
+                             search=self.push_config.search)

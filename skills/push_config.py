@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from namo_bt.contact import ModeSelectionParams
 from namo_bt.planning.push_search import PushSearchParams
@@ -96,6 +97,9 @@ class PushConfig:
     plan_time_limit: float = 2.0
     planner: str = "hybrid-astar"
     async_planning: bool = True
+    #: the Hybrid A* passes of the skills' navigation (repositioning, Navigate): the configuration's
+    #: ``search`` namespace (namo_bt.config); empty: the planner's defaults
+    search: tuple[Any, ...] = ()
     # -- control ----------------------------------------------------------------------------------------
     control_dt: float = 0.02               # s per tick (the link's control period)
     lag_gain: float = 2.0                  # 1/s: integral gain on the pusher's lag behind its reference

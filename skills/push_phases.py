@@ -87,7 +87,7 @@ class ApproachPhase:
             goal = pre_contact_pose(self.task, box, self.mode, self.standoff + extra)
             for margin in (cfg.nav_margin, cfg.nav_margin_fallback, 0.0):
                 res = plan_path(grid, start, goal, world.robot.footprint, margin, planner=cfg.planner,
-                                time_limit=cfg.plan_time_limit)
+                                time_limit=cfg.plan_time_limit, search=cfg.search or None)
                 if res.ok:
                     return res, goal
                 last = res

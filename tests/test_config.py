@@ -73,6 +73,7 @@ def test_values_merge_over_the_defaults_and_shared_tolerances_come_from_the_push
     ctx = planning_context(load_scene(TINY), settings=cfg.planning)
     assert [p.lattice for p in ctx.nav.search] == [0.1, 0.04]
     assert [p.lattice for p in planning_context(load_scene(TINY)).nav.search] == [0.1, 0.05]
+    assert [p.lattice for p in push.search] == [0.1, 0.04]   # ... and the skills' (Navigate, repositioning)
 
 
 def test_the_planner_namespace_overrides_only_the_keys_it_sets(tmp_path: Path):
