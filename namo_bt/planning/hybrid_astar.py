@@ -223,6 +223,8 @@ class HybridAStar:
         self._rings: dict[tuple[float, float], list[int]] = {}
         self._ring_n = max(16, math.ceil(2.0 * math.pi / self.rot_step))
         self._lead_lines: dict[tuple[float, float], bool] = {}
+        #: cost per radian of the analytic shots' turns: the running pass's (set by :meth:`search`)
+        self.rotation_cost = COARSE.rotation_cost
         self.expansions = 0
 
     # --- collision helpers -------------------------------------------------------------------------
@@ -308,7 +310,7 @@ class HybridAStar:
             samples = np.concatenate([head, fin])
             if final_yaw is not None and len(samples):
                 samples[-1] = (tx, ty, final_yaw)
-            return _Motion(samples, d + (abs(delta) + abs(fin_delta)) * COARSE.rotation_cost)
+            return _Motion(samples, d + (abs(delta) + abs(fin_delta)) * self.rotation_cost)
         return None
 
     def _final_turn(self, tx: float, ty: float, facing: float, fin_delta: float) -> float | None:
@@ -378,6 +380,7 @@ class HybridAStar:
     def search(self, cfg: SearchConfig) -> tuple[str, list[tuple[float, float, float]], list[np.ndarray]]:
         """Run one pass; returns (status, vertex poses, motion samples between vertices)."""
         start, goal = self.start, self.goal
+        self.rotation_cost = cfg.rotation_cost
         heur = heuristic_for(self.grid, goal, self.minor, cfg.heuristic_resolution)
         h0 = heur(start.x, start.y)
         if not math.isfinite(h0):
