@@ -271,7 +271,6 @@ class Mission:
             self._publisher = ZenohSnapshotPublisher(self.session.session, c.robot)
             sinks.append(self._publisher)
         self.recorder = Recorder(self.link)
-        self.recorder.attach(tree)
         self.recorder()
         self.progress = ProgressLine(self) if not c.quiet and not c.verbose else None
         hooks: list[Any] = [self.recorder, SnapshotLogger(sinks, sim_time=self.sim_time),
@@ -294,7 +293,7 @@ class Mission:
         executive = Executive(
             tree, robot=self.link, planning=self.planning, clock=self.clock, sleep=sleep, period_s=period,
             blackboard={K.SCENE: scene, K.GOAL: scene.robot.goal, K.REPLANS: 0, K.LLM_CALLS: 0},
-            hooks=hooks, controller=c.controller, world_source=self.source,
+            hooks=hooks, visitors=[self.recorder.visitor(tree)], controller=c.controller, world_source=self.source,
             # lock-step: plan the skills' paths inline, so the world waits for them (reproducible runs)
             push_config=PushConfig(contact=c.pusher, async_planning=not lockstep),
         )

@@ -13,6 +13,7 @@ import py_trees
 from py_trees.common import Status
 
 from namo_bt.bt import keys as K
+from namo_bt.bt.failure import FailureVisitor
 from namo_bt.world_source import Trajectory
 
 
@@ -96,36 +97,29 @@ class ProgressLine:
 
 
 class Recorder:
-    """Executive hook: the trajectory and the contact switches of the skills' pushing contexts."""
+    """Executive hook: the trajectory and the contact switches of the skills' pushing contexts; its
+    :meth:`visitor` collects the skill leaves' failure reasons in the tick (``skill_failures``)."""
 
     def __init__(self, link: Any):
         self.link = link
         self.trajectory = Trajectory()
         self._switches: dict[int, int] = {}
         self.skill_failures: list[str] = []
+        self._blackboard = py_trees.blackboard.Client(name="Recorder")
+        self._blackboard.register_key(K.PUSH_CONTEXT, access=py_trees.common.Access.READ)
 
     def __call__(self, executive: Any = None) -> None:
         self.trajectory.record(self.link.last)
-        ctx = getattr(self.link, "skill_context", None)
+        ctx = self._blackboard.get(K.PUSH_CONTEXT) if self._blackboard.exists(K.PUSH_CONTEXT) else None
         task = getattr(ctx, "task", None)
         if task is not None:
             self._switches[id(task)] = max(self._switches.get(id(task), 0), int(getattr(task, "switches", 0)))
 
-    def attach(self, tree: Any) -> None:
-        """Watch every skill leaf's terminate(FAILURE) to keep its reason (the replan guard resets the
-        failed branch within the same tick, so a hook after the tick never sees the FAILURE status)."""
-        for info in tree.nodes:
-            if info.category != "skill":
-                continue
-            b = info.behaviour
-            inner = b.terminate
-
-            def terminate(new_status: Status, _b: Any = b, _inner: Any = inner) -> None:
-                if new_status == Status.FAILURE:
-                    self.skill_failures.append(f"{_b.name}: {_b.feedback_message or 'failed'}")
-                _inner(new_status)
-
-            b.terminate = terminate
+    def visitor(self, tree: Any) -> FailureVisitor:
+        """A py_trees visitor keeping ``"<leaf>: <reason>"`` of every skill leaf that fails (it runs as the
+        leaf's tick yields, so it sees the FAILURE before the replan guard resets the branch)."""
+        skills = [info.behaviour for info in tree.nodes if info.category == "skill"]
+        return FailureVisitor(skills, on_failure=self.skill_failures.append)
 
     @property
     def contact_switches(self) -> int:

@@ -28,9 +28,9 @@ from typing import Any
 import py_trees
 from py_trees.common import Status
 
-from namo_bt.bt import keys as K
+from namo_bt.bt.failure import ErrorCode
 from namo_bt.bt.ports import PortBinding
-from namo_bt.bt.registry import NodeType, Registry
+from namo_bt.bt.registry import Registry
 from namo_bt.errors import UserError
 from namo_bt.geometry import Pose2, footprint_polygon, wrap_angle
 from namo_bt.scene import Scene
@@ -253,7 +253,8 @@ class Trajectory:
 # tree leaves reading a world source: ObserveWorld and WorldConsistent (implementation "observe")
 # --------------------------------------------------------------------------------------------------
 # Both read the source injected with ``tree.setup(world_source=...)``. ``ObserveWorld`` writes ``world``;
-# ``WorldConsistent`` compares the observed boxes with what the executed plan expects: boxes already
+# ``WorldConsistent`` (inputs and the ``deviation`` output through its ports only) compares the observed
+# boxes with what the executed plan expects: boxes already
 # relocated at their targets, boxes not yet touched where they were observed when planning (the box being
 # pushed right now is skipped). FAILURE (-> the mission replans) when a box moved unexpectedly.
 
@@ -284,6 +285,7 @@ class ObserveWorld(_WorldLeaf):
             world = self.source.observe()
         except UserError as exc:          # BackendError: backend gone or not answering
             self.feedback_message = f"cannot observe the world: {exc}"
+            self.error_code = ErrorCode.BACKEND
             return Status.FAILURE
         self.ports.set("world", world)
         self.feedback_message = f"{self.source.mode}: {len(world.get('objects') or {})} box(es)"
@@ -302,20 +304,22 @@ class WorldConsistent(_WorldLeaf):
 
     def expected_poses(self) -> dict[str, Any]:
         """Box id -> pose the plan expects now: relocated boxes at their targets, later ones where they were
-        planned from, the current one at its start until contact, skipped while in contact, then at its target."""
-        storage = py_trees.blackboard.Blackboard.storage
-        relocations = list(self.ports.get("relocations") or [])
-        if storage.get("/" + K.STRATEGY) == "navigation-only":
+        planned from, the current one at its start until contact, skipped while in contact, then at its target.
+
+        Reads its ports only: ``relocations``, ``index``, ``strategy``, ``world`` (as observed when planning)
+        and ``contact_mode``; each may be unset (no plan yet, nothing relocated, no contact)."""
+        relocations = list(self.ports.get("relocations", None) or [])
+        if self.ports.get("strategy", None) == "navigation-only":
             relocations = []            # `relocations` may be left over from an earlier plan (a "blocked"
             #                             strategy executes the relocations of the LLM branch)
-        index = self.ports.get("index")
+        index = self.ports.get("index", None)
         # a fresh plan: ForEachRelocation has not written its index yet (the previous plan's is stale)
         if relocations is not self._plan_seen and not _same(relocations, self._plan_seen):
             self._plan_seen = relocations
             index = 0
         index = 0 if index is None else max(0, min(int(index), len(relocations)))
-        world = storage.get("/" + K.WORLD) or {}
-        in_contact = storage.get("/" + K.CONTACT_MODE) is not None
+        world = self.ports.get("world", None) or {}
+        in_contact = self.ports.get("contact_mode", None) is not None
         expected: dict[str, Any] = dict(world.get("objects") or {})
         # relocated boxes (pushed within the skill's tolerance) and the box about to be pushed (the robot may
         # nudge it while approaching; the skills follow its observed pose) are checked with twice the tolerance
@@ -342,10 +346,12 @@ class WorldConsistent(_WorldLeaf):
             self.deviations = self.source.deviations(expected, tol_xy=tol, loose=self.loose)
         except UserError as exc:
             self.feedback_message = f"cannot observe the world: {exc}"
+            self.error_code = ErrorCode.BACKEND
             return Status.FAILURE
         if self.deviations:
             self.feedback_message = "world deviates from the plan: " + "; ".join(self.deviations)
-            py_trees.blackboard.Blackboard.set("last_deviation", self.feedback_message)
+            self.error_code = ErrorCode.WORLD_DEVIATED
+            self.ports.set_if_bound("deviation", self.feedback_message)
             return Status.FAILURE
         self.feedback_message = "consistent"
         return Status.SUCCESS
@@ -355,13 +361,7 @@ def _same(a: list, b: Any) -> bool:
     return isinstance(b, list) and len(a) == len(b) and all(x is y for x, y in zip(a, b, strict=True))
 
 
-def _factory(cls: type):
-    def build(node_type: NodeType, name: str, ports: PortBinding, children: list) -> py_trees.behaviour.Behaviour:
-        return cls(name, ports)
-    return build
-
-
 def register(registry: Registry, observe_default: bool = False, consistent_default: bool = False) -> None:
     """Register both leaves under the implementation name ``observe`` (optionally as the defaults)."""
-    registry.add_impl("ObserveWorld", IMPL, _factory(ObserveWorld), default=observe_default)
-    registry.add_impl("WorldConsistent", IMPL, _factory(WorldConsistent), default=consistent_default)
+    registry.add_leaf_impl("ObserveWorld", IMPL, ObserveWorld, default=observe_default)
+    registry.add_leaf_impl("WorldConsistent", IMPL, WorldConsistent, default=consistent_default)

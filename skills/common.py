@@ -4,10 +4,11 @@ A skill leaf's goal is a :class:`PhaseGoal`: it holds one phase of the pushing m
 (:mod:`namo_bt.skills.push_phases`, :mod:`namo_bt.skills.push_phase`) or a path follower and, on each
 ``poll``, feeds the newest observation to it and sends the command it returns for one control period (a
 lock-step ``step`` or a real-time command), so ``update()`` never blocks. The leaves of one relocation
-(Approach, MakeContact, SwitchContact, PushWithSwitching, Retreat) share a
-:class:`~namo_bt.skills.push_task.PushTask` kept on the robot link, so the controller state and the switch
-count carry over from leaf to leaf; a finished contact switch hands its tracker and the box pose where the
-next face segment begins to the push that follows (:class:`SwitchHandover`).
+(Approach, MakeContact, SwitchContact, PushWithSwitching, Retreat) share a :class:`SkillContext` (a
+:class:`~namo_bt.skills.push_task.PushTask` and the contact mode) through their ``context`` port, the
+``push_context`` blackboard key, so the controller state and the switch count carry over from leaf to
+leaf; a finished contact switch hands its tracker and the box pose where the next face segment begins to
+the push that follows (:class:`SwitchHandover`).
 
 Set-up: ``tree.setup(robot=BackendLink(client, scene), controller="analytic"|"learned",
 push_config=PushConfig(...))``; ``controller`` and ``push_config`` are optional. The scene may instead come
@@ -28,6 +29,7 @@ from namo_bt.skills.push_tracker import PusherTracker
 from py_trees.common import Status
 
 from namo_bt.bt import keys as K
+from namo_bt.bt.failure import ErrorCode
 from namo_bt.contact import ContactMode
 from namo_bt.control.factory import make_controller
 from namo_bt.control.interface import WholeBodyController
@@ -59,7 +61,8 @@ class PhaseGoal:
 
 @dataclass
 class SkillContext:
-    """Pushing state shared by the leaves of the current relocation (kept on the robot link)."""
+    """Pushing state shared by the leaves of the current relocation: the value of their ``context`` port
+    (blackboard key ``push_context``), so the tree, not the robot link, carries it from leaf to leaf."""
 
     task: PushTask
     mode: ContactMode | None = None
@@ -67,6 +70,11 @@ class SkillContext:
     #: handed from a finished contact switch to the push of the next segment: the tracker that made the
     #: contact (its controller state and lag integral carry on) and the box pose where the segment began
     handover: SwitchHandover | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """A short view for the tree log and viewers (the task itself holds controllers and the scene)."""
+        return {"box": self.task.box_id, "mode": str(self.mode) if self.mode is not None else None,
+                "switches": int(getattr(self.task, "switches", 0))}
 
 
 @dataclass(frozen=True)
@@ -107,14 +115,14 @@ class RobotSkill(SkillBehaviour):
         return make_controller(spec) if isinstance(spec, str) else spec
 
     def context(self, box_id: str) -> SkillContext:
-        """The pushing context of ``box_id`` (created on first use, replaced when the box changes)."""
-        robot = self.robot
-        ctx: SkillContext | None = getattr(robot, "skill_context", None)
+        """The pushing context of ``box_id`` from the ``context`` port (the ``push_context`` key): created
+        on first use, replaced when the box changes, and written back to the port then."""
+        ctx: SkillContext | None = self.ports.get("context", None)
         if ctx is None or ctx.task.box_id != box_id:
-            config = replace(self.push_config, control_dt=float(getattr(robot, "control_period", 0.02)))
+            config = replace(self.push_config, control_dt=float(getattr(self.robot, "control_period", 0.02)))
             task = PushTask(self.scene(), box_id, self.make_controller(), config)
             ctx = SkillContext(task)
-            robot.skill_context = ctx  # type: ignore[union-attr]
+            self.ports.set("context", ctx)
         return ctx
 
     def observation(self) -> Observation:
@@ -144,6 +152,7 @@ class RobotSkill(SkillBehaviour):
             self.robot.exchange(command)  # type: ignore[union-attr]
         except BackendError as exc:       # the robot link failed (lost, stale odometry): say so, then fail
             self.feedback_message = f"backend: {exc}"
+            self.error_code = ErrorCode.BACKEND
             return Status.FAILURE
         self.feedback_message = out.reason
         if out.status == Status.SUCCESS:

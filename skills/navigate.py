@@ -96,7 +96,7 @@ class NavigateSkill(RobotSkill):
     """Follow the route to its end."""
 
     def make_phase(self, obs: Observation) -> NavigatePhase:
-        route = list(self.ports.get("route") or [])
+        route = list(self.ports.get("route", None) or [])
         goal = route[-1] if route else self.ports.get("goal")
         if goal is None:
             raise ValueError(f"{self.name}: neither a route nor a goal on the blackboard")

@@ -45,12 +45,12 @@ class PushWithSwitchingSkill(RobotSkill):
     def make_phase(self, obs: Observation) -> PushPhase | SegmentedPush:
         relocation = self.ports.get("relocation")
         ctx = self.context(relocation.obstacle)
-        mode = self.ports.get("contact_mode") or ctx.mode
+        mode = self.ports.get("contact_mode", None) or ctx.mode
         if mode is None:
             raise ValueError(f"{self.name}: no contact mode (run MakeContact first)")
         self._configured(ctx)
         self._published = mode
-        segment = self.ports.get("segment")
+        segment = self.ports.get("segment", None)
         handover, ctx.handover = ctx.handover, None
         tracker = handover.tracker if handover is not None else PusherTracker(ctx.task)
         if segment is None:

@@ -23,6 +23,7 @@ from py_trees.common import Status
 
 from namo_bt.bt.ports import PortBinding
 from namo_bt.bt.registry import NodeType, Registry
+from namo_bt.bt.safety import guarded
 
 _LETTERS = {"S": Status.SUCCESS, "F": Status.FAILURE, "R": Status.RUNNING}
 
@@ -76,16 +77,16 @@ class RecordingRobot:
 
 
 def _first_mode(ports: PortBinding) -> Any:
-    modes = getattr(ports.get("relocation"), "modes", None) or [None]
+    modes = getattr(ports.get("relocation", None), "modes", None) or [None]
     return modes[0]
 
 
 def _last_mode(ports: PortBinding) -> Any:
     """The mode the pusher ends on: the segment's planned one, else the relocation's last."""
-    segment = ports.get("segment") if "segment" in ports.values else None
+    segment = ports.get("segment", None) if "segment" in ports.values else None
     if getattr(segment, "mode", None) is not None:
         return segment.mode
-    modes = getattr(ports.get("relocation"), "modes", None) or [None]
+    modes = getattr(ports.get("relocation", None), "modes", None) or [None]
     return modes[-1]
 
 
@@ -114,7 +115,7 @@ class ScriptedSkill(SkillBehaviour):
 
     @staticmethod
     def factory(node_type: NodeType, name: str, ports: PortBinding, children: list) -> ScriptedSkill:
-        return ScriptedSkill(name, ports, node_type.id)
+        return guarded(ScriptedSkill)(name, ports, node_type.id)
 
     def on_setup(self, **kwargs: Any) -> None:
         self.script = kwargs.get("script") or LeafScript()
@@ -150,6 +151,6 @@ class FixedLeaf(py_trees.behaviour.Behaviour):
 
 def register(registry: Registry) -> None:
     """Generic implementations usable for any leaf via substitution."""
-    registry.add_generic("instant", lambda t, name, ports, children: FixedLeaf(name, Status.SUCCESS))
-    registry.add_generic("failure", lambda t, name, ports, children: FixedLeaf(name, Status.FAILURE))
+    registry.add_generic("instant", lambda t, name, ports, children: guarded(FixedLeaf)(name, Status.SUCCESS))
+    registry.add_generic("failure", lambda t, name, ports, children: guarded(FixedLeaf)(name, Status.FAILURE))
     registry.add_generic("scripted", ScriptedSkill.factory)

@@ -38,8 +38,8 @@ class SwitchContactSkill(RobotSkill):
     def make_phase(self, obs: Observation) -> SwitchPhase | Refusal:
         relocation = self.ports.get("relocation")
         ctx = self.context(relocation.obstacle)
-        current = self.ports.get("contact_mode") or ctx.mode
-        segment = self.ports.get("segment")
+        current = self.ports.get("contact_mode", None) or ctx.mode
+        segment = self.ports.get("segment", None)
         tracker = PusherTracker(ctx.task)
         if segment is None or not segment.planned:
             planned = next_mode(relocation, current)

@@ -85,7 +85,7 @@ def test_relocate_subtree_pushes_the_box_to_its_target_and_retreats(link):
     assert py_trees.blackboard.Blackboard.get("contact_mode") is None       # cleared by Retreat
     robot = link.sense()
     assert "o1" not in robot.state.contacts
-    assert link.skill_context.task.box_id == "o1"
+    assert py_trees.blackboard.Blackboard.get("push_context").task.box_id == "o1"
 
 
 def test_relocate_subtree_switches_contact_between_planned_segments_as_a_tree_visit(link):
@@ -100,11 +100,11 @@ def test_relocate_subtree_switches_contact_between_planned_segments_as_a_tree_vi
     tree = load_tree("mission", default_registry(), main_tree="Relocate")
     ex = executive(tree, link, relocation=reloc, contact_mode=None)
     outcome = ex.run(max_ticks=6000)
-    assert outcome.success, (outcome, link.skill_context.task.log)
+    assert outcome.success, (outcome, py_trees.blackboard.Blackboard.get("push_context").task.log)
     visits = tree.guard.activations
     assert visits.count("SwitchContact") == 1 and visits.count("Push") == 2, visits
     assert visits.index("Push") < visits.index("SwitchContact") < len(visits) - 1 - visits[::-1].index("Push")
-    assert link.skill_context.task.switches == 1
+    assert py_trees.blackboard.Blackboard.get("push_context").task.switches == 1
     box = link.sense().boxes["o1"]
     assert box.distance_to(path[-1]) <= 0.08, box
 
@@ -145,7 +145,7 @@ def test_an_online_switch_inside_the_push_leaf_is_written_to_contact_mode(link):
     ex = Executive(tree, robot=link, sleep=lambda _dt: None, period_s=0.0, hooks=[record],
                    blackboard={"relocation": reloc, "contact_mode": None})
     outcome = ex.run(max_ticks=8000)
-    task = link.skill_context.task
+    task = py_trees.blackboard.Blackboard.get("push_context").task
     assert outcome.success, (outcome, task.log)
     switches = [line for line in task.log if " switch " in line]
     assert task.switches == len(switches) >= 1, task.log

@@ -15,7 +15,8 @@ MODEL = b"""<TreeNodesModel>
   <Action ID="Navigate"><input_port name="route"/><input_port name="goal"/>
     <input_port name="position_tolerance_m"/><input_port name="yaw_tolerance_deg"/></Action>
   <Condition ID="WorldConsistent"><input_port name="relocations"/><input_port name="index"/>
-    <input_port name="tolerance_m"/></Condition>
+    <input_port name="tolerance_m"/><input_port name="strategy"/><input_port name="world"/>
+    <input_port name="contact_mode"/><output_port name="deviation"/></Condition>
 </TreeNodesModel>"""
 
 
@@ -115,10 +116,10 @@ def test_for_each_relocation_iterates_in_order():
 
 SEGMENT_MODEL = b"""
   <Action ID="SwitchContact"><input_port name="relocation"/><input_port name="segment"/>
-    <inout_port name="contact_mode"/></Action>
+    <inout_port name="contact_mode"/><inout_port name="context"/></Action>
   <Action ID="PushWithSwitching"><input_port name="relocation"/><input_port name="segment"/>
     <inout_port name="contact_mode"/><input_port name="position_tolerance_m"/><input_port name="yaw_tolerance_deg"/>
-  </Action>
+    <inout_port name="context"/></Action>
   <Condition ID="IsOnSegmentFace"><input_port name="segment"/><input_port name="contact_mode"/></Condition>
   <Decorator ID="ForEachSegment"><input_port name="relocation"/><output_port name="segment"/>
     <output_port name="index"/></Decorator>

@@ -53,7 +53,8 @@ XML = b"""<root BTCPP_format="4"><BehaviorTree ID="T">
 <TreeNodesModel>
   <Action ID="Navigate"><input_port name="route"/><input_port name="goal"/>
     <input_port name="position_tolerance_m"/><input_port name="yaw_tolerance_deg"/></Action>
-  <Action ID="Approach"><input_port name="relocation"/><input_port name="position_tolerance_m"/></Action>
+  <Action ID="Approach"><input_port name="relocation"/><input_port name="position_tolerance_m"/>
+    <inout_port name="context"/></Action>
 </TreeNodesModel></root>"""
 
 

@@ -65,6 +65,8 @@ def mission(planning: ScriptedPlanningService, script: dict[str, list[str]] | No
     loaded = load_tree(tree, default_registry(), substitution=subst)
     robot = RecordingRobot()
     clock = ManualClock()
+    # the decisions' `scene` input must be set (an unset required input fails the leaf); the scripted
+    # planning service does not look at it
     ex = Executive(loaded, robot=robot, planning=planning, script=LeafScript(script or {}), clock=clock,
-                   sleep=clock.sleep, period_s=0.05, hooks=hooks)
+                   sleep=clock.sleep, period_s=0.05, hooks=hooks, blackboard={"scene": None})
     return Mission(loaded, ex, robot, planning, clock)

@@ -42,7 +42,8 @@
   <BehaviorTree ID="Execute">
     <ReactiveSequence name="MonitoredExecution">
       <WorldConsistent name="WorldConsistent" relocations="{relocations}" index="{relocation_index}"
-                       tolerance_m="{deviation_m}"/>
+                       tolerance_m="{deviation_m}" strategy="{strategy}" world="{world}"
+                       contact_mode="{contact_mode}" deviation="{last_deviation}"/>
       <IfThenElse name="DetourOrInteract">
         <IsStrategy name="ExecuteNavigationOnly" strategy="{strategy}" expected="navigation-only"/>
         <Navigate name="NavigateDetour" route="{route}" goal="{goal}"/>
@@ -63,27 +64,30 @@
          SwitchContact moves it to the next segment's planned mode; every switch is a node visit. -->
     <Sequence name="Relocate">
       <Timeout name="ApproachTimeout" msec="120000">
-        <Approach name="Approach" relocation="{relocation}" position_tolerance_m="0.05"/>
+        <Approach name="Approach" relocation="{relocation}" context="{push_context}"
+                  position_tolerance_m="0.05"/>
       </Timeout>
       <RetryUntilSuccessful name="ContactRetry" num_attempts="2">
-        <MakeContact name="MakeContact" relocation="{relocation}" contact_mode="{contact_mode}"/>
+        <MakeContact name="MakeContact" relocation="{relocation}" context="{push_context}"
+                     contact_mode="{contact_mode}"/>
       </RetryUntilSuccessful>
       <ForEachSegment name="ForEachSegment" relocation="{relocation}" segment="{segment}" index="{segment_index}">
         <Sequence name="PushSegment">
           <Fallback name="ContactOnSegmentFace">
             <IsOnSegmentFace name="OnSegmentFace" segment="{segment}" contact_mode="{contact_mode}"/>
             <Timeout name="SwitchTimeout" msec="120000">
-              <SwitchContact name="SwitchContact" relocation="{relocation}" segment="{segment}"
+              <SwitchContact name="SwitchContact" relocation="{relocation}" context="{push_context}" segment="{segment}"
                              contact_mode="{contact_mode}"/>
             </Timeout>
           </Fallback>
           <Timeout name="PushTimeout" msec="600000">
-            <PushWithSwitching name="Push" relocation="{relocation}" segment="{segment}"
+            <PushWithSwitching name="Push" relocation="{relocation}" context="{push_context}" segment="{segment}"
                                contact_mode="{contact_mode}" position_tolerance_m="0.05" yaw_tolerance_deg="5"/>
           </Timeout>
         </Sequence>
       </ForEachSegment>
-      <Retreat name="Retreat" relocation="{relocation}" distance_m="0.4" contact_mode="{contact_mode}"/>
+      <Retreat name="Retreat" relocation="{relocation}" context="{push_context}" distance_m="0.4"
+               contact_mode="{contact_mode}"/>
     </Sequence>
   </BehaviorTree>
 
@@ -98,6 +102,8 @@
     </Decorator>
     <Action ID="ObserveWorld">
       <output_port name="world" type="World" default="{world}">observed robot and object poses</output_port>
+      <output_port name="error_code" type="int">why the leaf failed (namo_bt.bt.failure.ErrorCode; 0 on success)</output_port>
+      <output_port name="error_msg" type="str">the failure reason ('' on success)</output_port>
     </Action>
     <Action ID="DecideDetourOrInteract">
       <input_port name="scene" type="Scene" default="{scene}"/>
@@ -106,6 +112,8 @@
       <output_port name="strategy" type="str" default="{strategy}"/>
       <output_port name="hypothesis" type="Hypothesis" default="{hypothesis}"/>
       <output_port name="route" type="list[Pose2]" default="{route}"/>
+      <output_port name="error_code" type="int">why the leaf failed (namo_bt.bt.failure.ErrorCode; 0 on success)</output_port>
+      <output_port name="error_msg" type="str">the failure reason ('' on success)</output_port>
     </Action>
     <Condition ID="IsStrategy">
       <input_port name="strategy" type="str" default="{strategy}"/>
@@ -117,6 +125,8 @@
       <input_port name="plan" type="NamoPlan" default="{plan}"/>
       <output_port name="blockers" type="list[str]" default="{blockers}"/>
       <output_port name="reference" type="ReferencePath" default="{reference}"/>
+      <output_port name="error_code" type="int">why the leaf failed (namo_bt.bt.failure.ErrorCode; 0 on success)</output_port>
+      <output_port name="error_msg" type="str">the failure reason ('' on success)</output_port>
     </Action>
     <Action ID="PlanRelocation">
       <input_port name="scene" type="Scene" default="{scene}"/>
@@ -127,6 +137,8 @@
       <output_port name="route" type="list[Pose2]" default="{route}"/>
       <output_port name="hypothesis" type="Hypothesis" default="{hypothesis}"/>
       <output_port name="failure" type="RelocationFailure" default="{relocation_failure}"/>
+      <output_port name="error_code" type="int">why the leaf failed (namo_bt.bt.failure.ErrorCode; 0 on success)</output_port>
+      <output_port name="error_msg" type="str">the failure reason ('' on success)</output_port>
     </Action>
     <Action ID="ExpandDependenciesLLM">
       <input_port name="scene" type="Scene" default="{scene}"/>
@@ -137,17 +149,25 @@
       <output_port name="route" type="list[Pose2]" default="{route}"/>
       <output_port name="hypothesis" type="Hypothesis" default="{hypothesis}"/>
       <inout_port name="llm_calls" type="int" default="{llm_calls}"/>
+      <output_port name="error_code" type="int">why the leaf failed (namo_bt.bt.failure.ErrorCode; 0 on success)</output_port>
+      <output_port name="error_msg" type="str">the failure reason ('' on success)</output_port>
     </Action>
     <Condition ID="WorldConsistent">
       <input_port name="relocations" type="list[Relocation]" default="{relocations}">the plan being executed</input_port>
       <input_port name="index" type="int" default="{relocation_index}">relocations done so far</input_port>
       <input_port name="tolerance_m" type="float" default="0.15">allowed deviation of not-yet-moved objects</input_port>
+      <input_port name="strategy" type="str" default="{strategy}">the decided strategy (navigation-only: no relocations)</input_port>
+      <input_port name="world" type="World" default="{world}">the world observed when planning (expected poses)</input_port>
+      <input_port name="contact_mode" type="ContactMode" default="{contact_mode}">set while the current box is pushed</input_port>
+      <output_port name="deviation" type="str" default="{last_deviation}">why the world deviates (written on FAILURE)</output_port>
     </Condition>
     <Action ID="Navigate">
       <input_port name="route" type="list[Pose2]" default="{route}">base route to follow (last pose = target)</input_port>
       <input_port name="goal" type="Pose2" default="{goal}">final pose when the route is empty</input_port>
       <input_port name="position_tolerance_m" type="float" default="0.1">goal position tolerance</input_port>
       <input_port name="yaw_tolerance_deg" type="float" default="10.0">goal heading tolerance</input_port>
+      <output_port name="error_code" type="int">why the leaf failed (namo_bt.bt.failure.ErrorCode; 0 on success)</output_port>
+      <output_port name="error_msg" type="str">the failure reason ('' on success)</output_port>
     </Action>
     <Decorator ID="ForEachRelocation">
       <input_port name="relocations" type="list[Relocation]" default="{relocations}">relocations in execution order</input_port>
@@ -157,10 +177,16 @@
     <Action ID="Approach">
       <input_port name="relocation" type="Relocation" default="{relocation}">the relocation being executed</input_port>
       <input_port name="position_tolerance_m" type="float" default="0.05">approach pose tolerance</input_port>
+      <inout_port name="context" type="PushContext" default="{push_context}">pushing state shared by the skills of one relocation (made on first use)</inout_port>
+      <output_port name="error_code" type="int">why the leaf failed (namo_bt.bt.failure.ErrorCode; 0 on success)</output_port>
+      <output_port name="error_msg" type="str">the failure reason ('' on success)</output_port>
     </Action>
     <Action ID="MakeContact">
       <input_port name="relocation" type="Relocation" default="{relocation}">the relocation being executed</input_port>
       <output_port name="contact_mode" type="ContactMode" default="{contact_mode}">established (face, anchor)</output_port>
+      <inout_port name="context" type="PushContext" default="{push_context}">pushing state shared by the skills of one relocation (made on first use)</inout_port>
+      <output_port name="error_code" type="int">why the leaf failed (namo_bt.bt.failure.ErrorCode; 0 on success)</output_port>
+      <output_port name="error_msg" type="str">the failure reason ('' on success)</output_port>
     </Action>
     <Decorator ID="ForEachSegment">
       <input_port name="relocation" type="Relocation" default="{relocation}">the relocation being executed</input_port>
@@ -175,6 +201,9 @@
       <input_port name="relocation" type="Relocation" default="{relocation}">the relocation being executed</input_port>
       <input_port name="segment" type="FaceSegment" default="{segment}">the face segment (unset: the whole relocation, or the next planned face)</input_port>
       <inout_port name="contact_mode" type="ContactMode" default="{contact_mode}">mode to leave / mode reached</inout_port>
+      <inout_port name="context" type="PushContext" default="{push_context}">pushing state shared by the skills of one relocation (made on first use)</inout_port>
+      <output_port name="error_code" type="int">why the leaf failed (namo_bt.bt.failure.ErrorCode; 0 on success)</output_port>
+      <output_port name="error_msg" type="str">the failure reason ('' on success)</output_port>
     </Action>
     <Action ID="PushWithSwitching">
       <input_port name="relocation" type="Relocation" default="{relocation}">the relocation being executed</input_port>
@@ -182,11 +211,17 @@
       <inout_port name="contact_mode" type="ContactMode" default="{contact_mode}">current contact mode</inout_port>
       <input_port name="position_tolerance_m" type="float" default="0.05">object target position tolerance</input_port>
       <input_port name="yaw_tolerance_deg" type="float" default="5.0">object target yaw tolerance</input_port>
+      <inout_port name="context" type="PushContext" default="{push_context}">pushing state shared by the skills of one relocation (made on first use)</inout_port>
+      <output_port name="error_code" type="int">why the leaf failed (namo_bt.bt.failure.ErrorCode; 0 on success)</output_port>
+      <output_port name="error_msg" type="str">the failure reason ('' on success)</output_port>
     </Action>
     <Action ID="Retreat">
       <input_port name="relocation" type="Relocation" default="{relocation}">the relocation being executed</input_port>
       <input_port name="distance_m" type="float" default="0.4">how far to back off from the object</input_port>
       <output_port name="contact_mode" type="ContactMode" default="{contact_mode}">cleared (None)</output_port>
+      <inout_port name="context" type="PushContext" default="{push_context}">pushing state shared by the skills of one relocation (made on first use)</inout_port>
+      <output_port name="error_code" type="int">why the leaf failed (namo_bt.bt.failure.ErrorCode; 0 on success)</output_port>
+      <output_port name="error_msg" type="str">the failure reason ('' on success)</output_port>
     </Action>
   </TreeNodesModel>
 </root>

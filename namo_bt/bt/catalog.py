@@ -8,7 +8,10 @@ only as generic ones, for substitution. Decision leaves get their implementation
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from namo_bt.bt import keys as K
+from namo_bt.bt.failure import ERROR_PORTS
 from namo_bt.bt.ports import in_port, inout_port, out_port
 from namo_bt.bt.registry import ACTION, CONDITION, NodeType, Registry
 
@@ -18,10 +21,12 @@ def _ref(key: str) -> str:
 
 
 RELOCATION_IN = in_port("relocation", "Relocation", _ref(K.RELOCATION), "the relocation being executed")
+CONTEXT_INOUT = inout_port("context", "PushContext", _ref(K.PUSH_CONTEXT),
+                           "pushing state shared by the skills of one relocation (made on first use)")
 SEGMENT_IN = in_port("segment", "FaceSegment", _ref(K.SEGMENT),
                      "the face segment (unset: the whole relocation, or the next planned face)")
 
-SKILL_TYPES: tuple[NodeType, ...] = (
+_SKILL_TYPES: tuple[NodeType, ...] = (
     NodeType("ObserveWorld", ACTION, (
         out_port("world", "World", _ref(K.WORLD), "observed robot and object poses"),
     ), "observe robot and object poses from the backend; SUCCESS once written", "skill"),
@@ -60,10 +65,14 @@ SKILL_TYPES: tuple[NodeType, ...] = (
         in_port("relocations", "list[Relocation]", _ref(K.RELOCATIONS), "the plan being executed"),
         in_port("index", "int", _ref(K.RELOCATION_INDEX), "relocations done so far"),
         in_port("tolerance_m", "float", 0.15, "allowed deviation of not-yet-moved objects", minimum=0),
+        in_port("strategy", "str", _ref(K.STRATEGY), "the decided strategy (navigation-only: no relocations)"),
+        in_port("world", "World", _ref(K.WORLD), "the world observed when planning (expected poses)"),
+        in_port("contact_mode", "ContactMode", _ref(K.CONTACT_MODE), "set while the current box is pushed"),
+        out_port("deviation", "str", _ref(K.LAST_DEVIATION), "why the world deviates (written on FAILURE)"),
     ), "SUCCESS while observed objects match the plan; FAILURE when the world deviated", "skill"),
 )
 
-DECISION_TYPES: tuple[NodeType, ...] = (
+_DECISION_TYPES: tuple[NodeType, ...] = (
     NodeType("DecideDetourOrInteract", ACTION, (
         in_port("scene", "Scene", _ref(K.SCENE)),
         in_port("world", "World", _ref(K.WORLD)),
@@ -104,6 +113,27 @@ DECISION_TYPES: tuple[NodeType, ...] = (
         inout_port("llm_calls", "int", _ref(K.LLM_CALLS)),
     ), "LLM dependency expansion (Eq. 10), verified by the planner", "decision"),
 )
+
+
+def _with_error_ports(node_type: NodeType) -> NodeType:
+    """Action leaves also declare ``error_code``/``error_msg`` (unbound unless the tree names keys)."""
+    if node_type.kind != ACTION:
+        return node_type
+    return replace(node_type, ports=node_type.ports + ERROR_PORTS)
+
+
+#: leaves of one relocation: they share the pushing context through the ``context`` port
+RELOCATION_SKILLS = ("Approach", "MakeContact", "PushWithSwitching", "SwitchContact", "Retreat")
+
+
+def _with_context_port(node_type: NodeType) -> NodeType:
+    if node_type.id not in RELOCATION_SKILLS:
+        return node_type
+    return replace(node_type, ports=node_type.ports + (CONTEXT_INOUT,))
+
+
+SKILL_TYPES: tuple[NodeType, ...] = tuple(_with_error_ports(_with_context_port(t)) for t in _SKILL_TYPES)
+DECISION_TYPES: tuple[NodeType, ...] = tuple(_with_error_ports(t) for t in _DECISION_TYPES)
 
 
 def register(registry: Registry) -> None:

@@ -15,8 +15,10 @@ from typing import Any
 import py_trees
 from py_trees.common import Status
 
+from namo_bt.bt.failure import ErrorCode
 from namo_bt.bt.ports import PortBinding
 from namo_bt.bt.registry import Factory, NodeType
+from namo_bt.bt.safety import guarded
 from namo_bt.bt.service import CancelChecker, PlanningFailed
 from namo_bt.planning.cancel import CancelFlag
 
@@ -77,6 +79,7 @@ class PlannerCall(py_trees.behaviour.Behaviour):
             result = compute()
         except PlanningFailed as exc:
             self.feedback_message = str(exc)
+            self.error_code = ErrorCode.PLANNING
             self.on_failure(exc)
             return Status.FAILURE
         return self.apply(result)
@@ -162,7 +165,7 @@ class PlanRelocation(PlannerCall):
 
     def request(self) -> Callable[[CancelChecker], Any]:
         scene, world = self.ports.get("scene"), self.ports.get("world")
-        blockers, reference = list(self.ports.get("blockers") or []), self.ports.get("reference")
+        blockers, reference = list(self.ports.get("blockers", None) or []), self.ports.get("reference", None)
         return lambda cancel: self.service.plan_relocations(scene, world, blockers, reference, cancel=cancel)
 
     def apply(self, plan: Any) -> Status:
@@ -187,12 +190,12 @@ class ExpandDependenciesLLM(PlanRelocation):
     """
 
     def initialise(self) -> None:
-        self.ports.set("llm_calls", int(self.ports.get("llm_calls") or 0) + 1)
+        self.ports.set("llm_calls", int(self.ports.get("llm_calls", 0) or 0) + 1)
         super().initialise()
 
     def request(self) -> Callable[[CancelChecker], Any]:
         scene, world = self.ports.get("scene"), self.ports.get("world")
-        blockers, failure = list(self.ports.get("blockers") or []), self.ports.get("failure")
+        blockers, failure = list(self.ports.get("blockers", None) or []), self.ports.get("failure", None)
         return lambda cancel: self.service.expand_dependencies(scene, world, blockers, failure, cancel=cancel)
 
     def on_failure(self, failure: PlanningFailed) -> None:
@@ -209,7 +212,7 @@ _CLASSES: dict[str, type] = {
 
 
 def factory_for(node_id: str) -> Factory:
-    cls = _CLASSES[node_id]
+    cls = guarded(_CLASSES[node_id])
 
     def build(node_type: NodeType, name: str, ports: PortBinding, children: list) -> py_trees.behaviour.Behaviour:
         return cls(name, ports)

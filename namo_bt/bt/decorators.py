@@ -21,6 +21,7 @@ from py_trees.common import Status
 
 from namo_bt.bt.ports import PortBinding, in_port, out_port
 from namo_bt.bt.registry import ACTION, CONDITION, CONTROL, DECORATOR, NodeType, Registry
+from namo_bt.bt.safety import guarded
 from namo_bt.segments import relocation_segments
 
 Behaviour = py_trees.behaviour.Behaviour
@@ -315,7 +316,7 @@ class ForEachRelocation(ForEach):
     noun = "relocation"
 
     def read_items(self) -> list:
-        return list(self.ports.get("relocations") or [])
+        return list(self.ports.get("relocations", None) or [])
 
 
 class ForEachSegment(ForEach):
@@ -332,7 +333,7 @@ class ForEachSegment(ForEach):
     noun = "segment"
 
     def read_items(self) -> list:
-        relocation = self.ports.get("relocation")
+        relocation = self.ports.get("relocation", None)
         return [] if relocation is None else relocation_segments(relocation)
 
 
@@ -345,7 +346,7 @@ class IsOnSegmentFace(Behaviour):
         self.ports = ports
 
     def update(self) -> Status:
-        segment, mode = self.ports.get("segment"), self.ports.get("contact_mode")
+        segment, mode = self.ports.get("segment", None), self.ports.get("contact_mode", None)
         if mode is None:
             self.feedback_message = "no contact"
             return Status.FAILURE
@@ -383,8 +384,7 @@ def _control(build: Callable[[str, PortBinding, list[Behaviour]], Behaviour]) ->
 
 def register(registry: Registry) -> None:
     """Add every control, decorator and built-in leaf to ``registry``."""
-    seq = py_trees.composites.Sequence
-    sel = py_trees.composites.Selector
+    seq, sel = guarded(py_trees.composites.Sequence), guarded(py_trees.composites.Selector)
     many = {"min_children": 1, "max_children": None}
     one = {"min_children": 1, "max_children": 1}
     add = registry.add_type
@@ -400,32 +400,32 @@ def register(registry: Registry) -> None:
         in_port("success_count", "int", -1, "children that must succeed (-1: all)", minimum=-1),
         in_port("failure_count", "int", 1, "children whose failure fails the node (-1: all)", minimum=-1),
     ), "tick all children; threshold policies", **many),
-        _control(lambda n, p, c: Parallel(n, c, p.get("success_count"), p.get("failure_count"))))
+        _control(lambda n, p, c: guarded(Parallel)(n, c, p.get("success_count"), p.get("failure_count"))))
     add(NodeType("IfThenElse", CONTROL, doc="condition, then-branch, optional else-branch",
                  min_children=2, max_children=3),
-        _control(lambda n, p, c: IfThenElse(n, c)))
+        _control(lambda n, p, c: guarded(IfThenElse)(n, c)))
     add(NodeType("Timeout", DECORATOR, (in_port("msec", "int", doc="time limit (ms)", minimum=0),),
                  "FAILURE when the child runs longer than msec", **one),
-        _control(lambda n, p, c: Timeout(n, c[0], p.get("msec"))))
+        _control(lambda n, p, c: guarded(Timeout)(n, c[0], p.get("msec"))))
     for retry_id in ("RetryUntilSuccessful", "Retry"):  # BT.CPP v4 name, and a short alias
         add(NodeType(retry_id, DECORATOR, (in_port("num_attempts", "int", doc="activations in all", minimum=1),),
                      "restart a failed child up to num_attempts times", **one),
-            _control(lambda n, p, c: Retry(n, c[0], p.get("num_attempts"))))
+            _control(lambda n, p, c: guarded(Retry)(n, c[0], p.get("num_attempts"))))
     add(NodeType("RateLimitedReplan", DECORATOR, (
         in_port("max_replans", "int", 3, "replans allowed per activation", minimum=0),
         in_port("min_interval_ms", "int", 0, "minimum time between (re)starts (ms)", minimum=0),
         out_port("replans", "int", "{replans}", "replan counter"),
     ), "restart a failed child (replanning), bounded and rate limited", **one),
-        _control(lambda n, p, c: RateLimitedReplan(n, c[0], p)))
+        _control(lambda n, p, c: guarded(RateLimitedReplan)(n, c[0], p)))
     add(NodeType("Inverter", DECORATOR, doc="swap SUCCESS and FAILURE", **one),
-        _control(lambda n, p, c: Inverter(n, c[0])))
+        _control(lambda n, p, c: guarded(Inverter)(n, c[0])))
     add(NodeType("ForceSuccess", DECORATOR, doc="SUCCESS when the child finishes", **one),
-        _control(lambda n, p, c: ForceSuccess(n, c[0])))
+        _control(lambda n, p, c: guarded(ForceSuccess)(n, c[0])))
     add(NodeType("ForceFailure", DECORATOR, doc="FAILURE when the child finishes", **one),
-        _control(lambda n, p, c: ForceFailure(n, c[0])))
+        _control(lambda n, p, c: guarded(ForceFailure)(n, c[0])))
     _register_iteration(registry)
-    add(NodeType("AlwaysSuccess", ACTION, doc="SUCCESS"), _control(lambda n, p, c: AlwaysSuccess(n)))
-    add(NodeType("AlwaysFailure", ACTION, doc="FAILURE"), _control(lambda n, p, c: AlwaysFailure(n)))
+    add(NodeType("AlwaysSuccess", ACTION, doc="SUCCESS"), _control(lambda n, p, c: guarded(AlwaysSuccess)(n)))
+    add(NodeType("AlwaysFailure", ACTION, doc="FAILURE"), _control(lambda n, p, c: guarded(AlwaysFailure)(n)))
 
 
 def _register_iteration(registry: Registry) -> None:
@@ -437,15 +437,15 @@ def _register_iteration(registry: Registry) -> None:
         out_port("relocation", "Relocation", "{relocation}", "current relocation"),
         out_port("index", "int", "{relocation_index}", "current index"),
     ), "run the child once per planned relocation", **one),
-        _control(lambda n, p, c: ForEachRelocation(n, c[0], p)))
+        _control(lambda n, p, c: guarded(ForEachRelocation)(n, c[0], p)))
     add(NodeType("ForEachSegment", DECORATOR, (
         in_port("relocation", "Relocation", "{relocation}", "the relocation being executed"),
         out_port("segment", "FaceSegment", "{segment}", "current face segment"),
         out_port("index", "int", "{segment_index}", "current segment index"),
     ), "run the child once per face segment of the relocation", **one),
-        _control(lambda n, p, c: ForEachSegment(n, c[0], p)))
+        _control(lambda n, p, c: guarded(ForEachSegment)(n, c[0], p)))
     add(NodeType("IsOnSegmentFace", CONDITION, (
         in_port("segment", "FaceSegment", "{segment}", "the face segment to push"),
         in_port("contact_mode", "ContactMode", "{contact_mode}", "the pusher's current contact mode"),
     ), "SUCCESS when the contact mode is on the segment's face"),
-        _control(lambda n, p, c: IsOnSegmentFace(n, p)))
+        _control(lambda n, p, c: guarded(IsOnSegmentFace)(n, p)))

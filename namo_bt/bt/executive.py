@@ -6,6 +6,11 @@ budget or time limit is reached, or :meth:`Executive.preempt` is called (thread-
 Preemption and shutdown halt the tree (``stop(INVALID)``), so running skills cancel their goals and
 command zero velocity. Exceptions in behaviours are turned into FAILURE by the safety guard; the
 loop itself never dies from one.
+
+The tree is ticked as a py_trees :class:`~py_trees.trees.BehaviourTree`: ``visitors`` (py_trees
+:class:`~py_trees.visitors.VisitorBase`) see every node as its tick yields it, in the tick (e.g. the
+failure reasons of the run report, :class:`namo_bt.bt.failure.FailureVisitor`); ``hooks`` run after each
+tick with the executive (a broken one is removed and recorded as a fault, never fatal).
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import py_trees
 from py_trees.common import Status
 
 from namo_bt.bt.loader import LoadedTree
+from namo_bt.bt.ports import reregister_client
 from namo_bt.bt.safety import Fault, SetupFailed
 from namo_bt.errors import UserError
 
@@ -59,12 +65,16 @@ class Executive:
         period_s: float = 0.05,
         blackboard: dict[str, Any] | None = None,
         hooks: list[Hook] | None = None,
+        visitors: list[py_trees.visitors.VisitorBase] | None = None,
         clear_blackboard: bool = True,
         **services: Any,
     ):
         self.tree = tree
         self.clock, self.sleep, self.period_s = clock, sleep, period_s
         self.hooks: list[Hook] = list(hooks or [])
+        self.behaviour_tree = py_trees.trees.BehaviourTree(tree.root)
+        for visitor in visitors or []:
+            self.behaviour_tree.add_visitor(visitor)
         self.services = dict(services, robot=robot, planning=planning, script=script, clock=clock)
         self.ticks = 0
         self.status = Status.INVALID
@@ -72,6 +82,9 @@ class Executive:
         self._preempt_reason = ""
         if clear_blackboard:
             py_trees.blackboard.Blackboard.clear()
+            for node in tree.root.iterate():          # the tree's port clients stay visible to py_trees
+                for client in node.blackboards:
+                    reregister_client(client)
         for key, value in (blackboard or {}).items():
             py_trees.blackboard.Blackboard.set(key, value)
         self._setup_done = False
@@ -79,6 +92,10 @@ class Executive:
     @property
     def root(self) -> py_trees.behaviour.Behaviour:
         return self.tree.root
+
+    def add_visitor(self, visitor: py_trees.visitors.VisitorBase) -> None:
+        """Run ``visitor`` on every node ticked from the next tick on."""
+        self.behaviour_tree.add_visitor(visitor)
 
     @property
     def faults(self) -> list[Fault]:
@@ -98,7 +115,7 @@ class Executive:
         if not self._setup_done:
             self.setup()
         try:
-            self.root.tick_once()
+            self.behaviour_tree.tick()
             self.status = self.root.status
         except Exception as exc:  # noqa: BLE001 - the guard should have caught it; never die
             self.tree.guard.record(self.tree.main_tree, "tick", exc)

@@ -39,6 +39,8 @@ CONTACT_MODE = "contact_mode"
 REPLANS = "replans"
 LLM_CALLS = "llm_calls"
 LAST_ERROR = "last_error"
+LAST_DEVIATION = "last_deviation"
+PUSH_CONTEXT = "push_context"
 
 KEYS: dict[str, KeySpec] = {
     k.name: k
@@ -64,6 +66,9 @@ KEYS: dict[str, KeySpec] = {
         KeySpec(LLM_CALLS, "int", "activations of the LLM dependency-expansion branch (with or without an LLM "
                                   "configured; report.json llm_fallbacks)"),
         KeySpec(LAST_ERROR, "str", "last exception caught by the safety guard, prefixed with its node path"),
+        KeySpec(LAST_DEVIATION, "str", "why WorldConsistent last found the world away from the plan"),
+        KeySpec(PUSH_CONTEXT, "PushContext", "pushing state shared by the skills of the current relocation "
+                                             "(controller, contact mode, switch count, switch handover)"),
     )
 }
 

@@ -258,8 +258,12 @@ def _check_model_against_registry(ctx: _Context, decl: Element, node_id: str, po
         raise _fail(ctx, decl, f"the model declares a {decl.tag}, the registry has a {node_type.kind}", label)
     registered = {p.name: p for p in node_type.ports}
     declared = {n: m.direction for n, m in ports.items()}
-    if declared != {n: p.direction for n, p in registered.items()}:
-        want = ", ".join(f"{n}({p.direction})" for n, p in sorted(registered.items())) or "none"
+    # a model may leave out an optional output that is unbound by default (error_code, error_msg): a tree
+    # that does not name it cannot use it, so models written before such a port existed stay valid
+    expected = {n: p.direction for n, p in registered.items()
+                if n in declared or not (p.direction == OUT and p.default is None)}
+    if declared != expected:
+        want = ", ".join(f"{n}({d})" for n, d in sorted(expected.items())) or "none"
         have = ", ".join(f"{n}({d})" for n, d in sorted(declared.items())) or "none"
         raise _fail(ctx, decl, f"the model's ports [{have}] differ from the registered ports [{want}]", label)
     for name, mport in ports.items():
@@ -354,7 +358,12 @@ def _build(ctx: _Context, el: Element, parent_path: str, taken: set[str],
     children = [_build(ctx, c, path, child_taken, scope) for c in el.children]
     binding = PortBinding.create(path, node_type.ports, bound)
     behaviour = factory(node_type, name, binding, children)
-    ctx.guard.protect(behaviour, path, node_type.is_leaf)
+    if any(b.key is not None for b in bound.values()):
+        binding.attach(behaviour)        # py_trees' display, activity stream and visitors see its keys
+    try:
+        ctx.guard.protect(behaviour, path, node_type.is_leaf, binding)
+    except TypeError as exc:
+        raise _fail(ctx, el, f"implementation {impl or ctx.registry.defaults[node_id]!r}: {exc}", label) from None
     ctx.nodes[index] = NodeInfo(path, parent_path or None, node_id, name, node_type.kind, node_type.category,
                                 impl or ctx.registry.defaults[node_id], el.line, behaviour, rule)
     return behaviour

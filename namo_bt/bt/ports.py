@@ -5,6 +5,12 @@ A node type declares :class:`PortSpec` s. In a tree file each port attribute is 
 reference ``{key}`` (``{=}`` means "the key named like the port"), whose declared type in
 :mod:`namo_bt.bt.keys` must match the port type. At run time a behaviour reads and writes its ports
 through a :class:`PortBinding`, never by key name, so a tree can remap keys without code changes.
+
+The binding's blackboard client is attached to its behaviour (:meth:`PortBinding.attach`, done by the
+loader), so py_trees' blackboard display, activity stream and visitors see every key the node reads or
+writes. Reading an input whose key is unset raises :class:`PortUnset` (the loaded tree turns it into the
+leaf's FAILURE naming port and key) unless the caller passes the value to use instead, as BT.CPP's
+``getInput(...)`` returns an error the caller must handle.
 """
 
 from __future__ import annotations
@@ -27,6 +33,14 @@ _NO_DEFAULT = object()
 
 class PortError(ValueError):
     """A port value that does not fit its declaration (the loader adds file, line and node)."""
+
+
+class PortUnset(PortError):
+    """An input port read at run time whose blackboard key holds no value (a missing producer)."""
+
+    def __init__(self, owner: str, port: str, key: str):
+        super().__init__(f"{owner}: input port '{port}' reads blackboard key '{key}', which is unset")
+        self.owner, self.port, self.key = owner, port, key
 
 
 @dataclass(frozen=True)
@@ -54,6 +68,7 @@ def in_port(name: str, type: str, default: Any = _NO_DEFAULT, doc: str = "", **k
 
 
 def out_port(name: str, type: str, default: Any = _NO_DEFAULT, doc: str = "") -> PortSpec:
+    """An output port; ``default=None`` makes it optional and unbound unless the tree names a key."""
     return PortSpec(name, type, OUT, default, doc)
 
 
@@ -67,6 +82,16 @@ class BoundValue:
 
     literal: Any = None
     key: str | None = None
+
+
+def reregister_client(client: py_trees.blackboard.Client) -> None:
+    """Put ``client`` and its key registrations back into py_trees' blackboard registry after
+    ``Blackboard.clear()`` (which forgets every client), so display and activity stream still see them."""
+    py_trees.blackboard.Blackboard.clients[client.unique_identifier] = client.name
+    for key in sorted(client.read):
+        client.register_key(key, access=py_trees.common.Access.READ)
+    for key in sorted(client.write):
+        client.register_key(key, access=py_trees.common.Access.WRITE)
 
 
 def blackboard_ref(text: str, port: PortSpec) -> str | None:
@@ -211,38 +236,67 @@ def bind_ports(specs: tuple[PortSpec, ...], attrs: dict[str, str], keys: KeyTabl
 
 @dataclass
 class PortBinding:
-    """Run-time access to a node's ports; blackboard keys are registered with the right access."""
+    """Run-time access to a node's ports; blackboard keys are registered with the right access.
+
+    :meth:`attach` creates the client with py_trees' ``Behaviour.attach_blackboard_client``, so
+    ``behaviour.blackboards`` lists it; a binding used on its own (tests) makes its client on first use.
+    """
 
     owner: str
     values: dict[str, BoundValue] = field(default_factory=dict)
     specs: dict[str, PortSpec] = field(default_factory=dict)
+    _client: py_trees.blackboard.Client | None = field(default=None, init=False, repr=False)
 
-    def __post_init__(self) -> None:
-        self._client = py_trees.blackboard.Client(name=self.owner)
+    def _register(self, client: py_trees.blackboard.Client) -> py_trees.blackboard.Client:
         for name, bound in self.values.items():
             if bound.key is None:
                 continue
             direction = self.specs[name].direction if name in self.specs else IN
             if direction in (IN, INOUT):
-                self._client.register_key(bound.key, access=py_trees.common.Access.READ)
+                client.register_key(bound.key, access=py_trees.common.Access.READ)
             if direction in (OUT, INOUT):
-                self._client.register_key(bound.key, access=py_trees.common.Access.WRITE)
+                client.register_key(bound.key, access=py_trees.common.Access.WRITE)
+        return client
 
     @classmethod
     def create(cls, owner: str, specs: tuple[PortSpec, ...], values: dict[str, BoundValue]) -> PortBinding:
         return cls(owner, dict(values), {p.name: p for p in specs})
 
+    @property
+    def client(self) -> py_trees.blackboard.Client:
+        """The blackboard client holding this node's keys (made on first use when not attached)."""
+        if self._client is None:
+            self._client = self._register(py_trees.blackboard.Client(name=self.owner))
+        return self._client
+
+    def attach(self, behaviour: py_trees.behaviour.Behaviour) -> None:
+        """Register this binding's client with ``behaviour`` (py_trees ``attach_blackboard_client``)."""
+        if self._client is None:
+            self._client = self._register(behaviour.attach_blackboard_client(name=self.owner))
+        elif all(c is not self._client for c in behaviour.blackboards):
+            behaviour.blackboards.append(self._client)
+
     def key(self, name: str) -> str | None:
         return self.values[name].key
 
-    def get(self, name: str, default: Any = None) -> Any:
-        """The port's value: the literal, or the blackboard value (``default`` when the key is unset)."""
+    def bound(self, name: str) -> bool:
+        """Whether port ``name`` is declared and bound to a blackboard key."""
+        return name in self.values and self.values[name].key is not None
+
+    def get(self, name: str, default: Any = _NO_DEFAULT) -> Any:
+        """The port's value: the literal, or the blackboard value.
+
+        An unset key raises :class:`PortUnset` naming port and key, unless ``default`` is given: then the
+        key may be unset and ``default`` is returned (the caller says what "unset" means for it).
+        """
         bound = self.values[name]
         if bound.key is None:
             return bound.literal
         try:
-            return self._client.get(bound.key)
+            return self.client.get(bound.key)
         except KeyError:
+            if default is _NO_DEFAULT:
+                raise PortUnset(self.owner, name, bound.key) from None
             return default
 
     def set(self, name: str, value: Any) -> None:
@@ -250,4 +304,9 @@ class PortBinding:
         bound = self.values[name]
         if bound.key is None:
             raise PortError(f"{self.owner}: port '{name}' is not bound to a blackboard key")
-        self._client.set(bound.key, value)
+        self.client.set(bound.key, value)
+
+    def set_if_bound(self, name: str, value: Any) -> None:
+        """Write an optional output port (e.g. ``error_code``) when the tree bound it to a key."""
+        if self.bound(name):
+            self.client.set(self.values[name].key, value)

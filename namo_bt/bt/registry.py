@@ -17,6 +17,7 @@ from typing import Any
 import py_trees
 
 from namo_bt.bt.ports import PortBinding, PortSpec
+from namo_bt.bt.safety import guarded
 
 ACTION, CONDITION, CONTROL, DECORATOR = "Action", "Condition", "Control", "Decorator"
 LEAF_KINDS = (ACTION, CONDITION)
@@ -51,10 +52,12 @@ class NodeType:
 
 
 def leaf_factory(cls: type) -> Factory:
-    """Factory for a leaf class constructed as ``cls(name, ports)``."""
+    """Factory for a leaf class constructed as ``cls(name, ports)`` (its :func:`~namo_bt.bt.safety.guarded`
+    subclass, so the loaded tree's safety guard wraps it)."""
+    made = guarded(cls)
 
     def build(node_type: NodeType, name: str, ports: PortBinding, children: list) -> py_trees.behaviour.Behaviour:
-        return cls(name, ports)
+        return made(name, ports)
 
     return build
 
@@ -165,7 +168,7 @@ def tree_nodes_model_xml(registry: Registry, node_ids: list[str] | None = None, 
         lines.append(f"{indent * 2}<{t.kind} ID={quoteattr(t.id)}>")
         for p in t.ports:
             tag = tags.get(p.direction, "inout_port")
-            default = "" if p.required else f" default={quoteattr(str(p.default))}"
+            default = "" if p.required or p.default is None else f" default={quoteattr(str(p.default))}"
             head = f"{indent * 3}<{tag} name={quoteattr(p.name)} type={quoteattr(p.type)}{default}"
             lines.append(f"{head}>{escape(p.doc)}</{tag}>" if p.doc else f"{head}/>")
         lines.append(f"{indent * 2}</{t.kind}>")

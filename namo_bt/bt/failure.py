@@ -1,0 +1,84 @@
+"""Why a leaf failed, as output ports: ``error_code`` and ``error_msg`` (as Nav2's BT action nodes have).
+
+Every action leaf type declares both ports (:data:`ERROR_PORTS`), unbound unless a tree names a key
+(``error_msg="{push_error}"``), like BT.CPP output ports. A leaf that fails sets its ``feedback_message``
+(the reason) and, where it knows better than :attr:`ErrorCode.FAILED`, its ``error_code`` attribute; the
+safety guard of the loaded tree (:mod:`namo_bt.bt.safety`) writes both ports when the leaf's tick ends in
+FAILURE and clears them (``NONE``, "") when it succeeds. The run report reads the reasons with a
+py_trees visitor (:class:`FailureVisitor`) during the tick, before a replan guard resets the branch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from enum import IntEnum
+from typing import Any
+
+import py_trees
+from py_trees.common import Status
+
+from namo_bt.bt.ports import PortBinding, out_port
+
+
+class ErrorCode(IntEnum):
+    """Failure classes a leaf reports in ``error_code`` (0: no error)."""
+
+    NONE = 0
+    FAILED = 1            # the leaf failed; ``error_msg`` says why
+    EXCEPTION = 2         # the leaf raised; the safety guard made it fail (a fault)
+    MISSING_INPUT = 3     # a required input port's blackboard key was unset
+    BACKEND = 4           # the robot backend failed (lost, not answering, stale)
+    PLANNING = 5          # the planning stage found nothing (PlanningFailed)
+    WORLD_DEVIATED = 6    # the observed world left what the plan expects
+
+
+ERROR_PORTS = (
+    out_port("error_code", "int", None, "why the leaf failed (namo_bt.bt.failure.ErrorCode; 0 on success)"),
+    out_port("error_msg", "str", None, "the failure reason ('' on success)"),
+)
+
+
+def write_error_ports(behaviour: py_trees.behaviour.Behaviour, ports: PortBinding | None) -> None:
+    """Write ``error_code``/``error_msg`` of a leaf whose tick just ended (no-op while RUNNING or unbound)."""
+    if ports is None or behaviour.status == Status.RUNNING:
+        return
+    if behaviour.status == Status.FAILURE:
+        code = int(getattr(behaviour, "error_code", ErrorCode.FAILED) or ErrorCode.FAILED)
+        ports.set_if_bound("error_code", code)
+        ports.set_if_bound("error_msg", behaviour.feedback_message or "failed")
+    elif behaviour.status == Status.SUCCESS:
+        ports.set_if_bound("error_code", int(ErrorCode.NONE))
+        ports.set_if_bound("error_msg", "")
+
+
+def failure_reason(behaviour: py_trees.behaviour.Behaviour) -> str:
+    """A failed leaf's reason: its ``error_msg`` port when bound and written, else its feedback message."""
+    ports = getattr(behaviour, "ports", None)
+    if isinstance(ports, PortBinding) and ports.bound("error_msg"):
+        msg = ports.get("error_msg", "")
+        if msg:
+            return str(msg)
+    return behaviour.feedback_message or "failed"
+
+
+class FailureVisitor(py_trees.visitors.VisitorBase):
+    """Collects ``"<name>: <reason>"`` of every watched leaf seen FAILED during a tick.
+
+    A visitor runs on each node right after its tick yields it (py_trees ``BehaviourTree.tick``), so it
+    sees a leaf's FAILURE even when a parent (the replan guard) resets the branch later in the same tick.
+    ``watch`` selects the leaves (e.g. the skills); ``on_failure`` also receives each reason.
+    """
+
+    def __init__(self, watch: Iterable[py_trees.behaviour.Behaviour],
+                 on_failure: Callable[[str], Any] | None = None):
+        super().__init__(full=False)
+        self.watched = {id(b) for b in watch}
+        self.failures: list[str] = []
+        self.on_failure = on_failure
+
+    def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
+        if id(behaviour) in self.watched and behaviour.status == Status.FAILURE:
+            reason = f"{behaviour.name}: {failure_reason(behaviour)}"
+            self.failures.append(reason)
+            if self.on_failure is not None:
+                self.on_failure(reason)
