@@ -189,7 +189,8 @@ def test_cli_plan_contract(tmp_path, capsys):
     stdout = capsys.readouterr().out
     assert "navigation-only" in stdout and "NAMO" in stdout and "selected: NAMO" in stdout
     data = json.loads(out_json.read_text())
-    assert set(data) == {"scene", "selected", "hypotheses", "timing_s"}
+    assert set(data) == {"scene", "selected", "hypotheses", "timing_s", "config", "config_file"}
+    assert data["config_file"] is None and data["config"]["planner"]["safety_margin"] > 0
     assert data["scene"] == "l-corridor-door-closed" and data["selected"] == 1
     nav, namo = data["hypotheses"]
     assert nav["feasible"] is False and nav["J_nav"] is None and nav["J_total"] is None and nav["reason"]

@@ -24,6 +24,8 @@ from namo_bt.scene import OVERLAP_TOLERANCE, Scene
 
 #: Paths whose Hausdorff distance is below this (m) are the same reference path.
 DUPLICATE_PATH_TOL = 1.0
+#: Expansion budget of a query for an alternative reference path (see :func:`reference_paths`).
+ALTERNATIVE_EXPANSIONS = 2000
 #: Width (m) added around a corridor for the path-conditioned replanning of Eq. 5.
 TUBE_WIDTH = 0.6
 #: Effort bound of one Eq. 5 query: a box whose restoration leaves no route found within it is key
@@ -111,8 +113,15 @@ def path_block(path: Sequence[Pose2], start: Pose2, goal: Pose2, keep_clear: flo
 
 
 def reference_paths(world: Scene, nav: NavContext, max_paths: int = 3, max_queries: int = 5,
-                    progress: Callable[[str], None] | None = None) -> list[ReferencePath]:
-    """Several distinct reference paths pi_ref_k with all movables removed, shortest first."""
+                    progress: Callable[[str], None] | None = None,
+                    alternative_expansions: int = ALTERNATIVE_EXPANSIONS) -> list[ReferencePath]:
+    """Several distinct reference paths pi_ref_k with all movables removed, shortest first.
+
+    The first is a full query. Each further one must avoid a thin wall along the previous paths, which
+    leaves the heuristic little to go on near the wall's ends: those queries get a bounded effort
+    (``alternative_expansions``, no sampling fallback), so a scene without another way does not pay
+    seconds to prove it.
+    """
     empty = world.without_movables()
     start, goal = world.robot.start, world.robot.goal
     fp, margin = world.robot.footprint, world.planner.safety_margin
@@ -120,8 +129,11 @@ def reference_paths(world: Scene, nav: NavContext, max_paths: int = 3, max_queri
     blocks: list[Polygon] = []
     found: list[ReferencePath] = []
     for q in range(max_queries):
-        res = nav.plan(empty, start, goal, extra_polygons=blocks, tag=("refs", q))
+        res = nav.plan(empty, start, goal, extra_polygons=blocks, tag=("refs", q),
+                       max_expansions=alternative_expansions if q else None)
         if not res.ok:
+            if q and progress:
+                progress(f"no further reference path ({res.status} after {res.expansions} expansions)")
             break
         path = list(res.path)
         line = LineString([(p.x, p.y) for p in path]) if len(path) > 1 else None
