@@ -19,6 +19,7 @@ from shapely.ops import unary_union
 
 from namo_bt.geometry import Pose2, footprint_polygon
 from namo_bt.planning.box_raster import densify, path_length
+from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.world_nav import NavContext
 from namo_bt.scene import OVERLAP_TOLERANCE, Scene
 
@@ -50,10 +51,16 @@ class ReferencePath:
                 "initial_blockers": list(self.initial_blockers), "key_blockers": list(self.key_blockers)}
 
 
-def sweep_corridor(path: Sequence[Pose2], footprint: tuple[float, float], margin: float) -> Polygon:
-    """C(pi): the union of the robot footprint grown by ``margin`` at every pose of a densified path."""
+def sweep_corridor(path: Sequence[Pose2], footprint: tuple[float, float], margin: float,
+                   cancel: CancelChecker | None = None) -> Polygon:
+    """C(pi): the union of the robot footprint grown by ``margin`` at every pose of a densified path
+    (united in chunks, ``cancel`` polled between them: a 20 m path has 200 poses)."""
     dense = densify(path, max_step=0.1)
-    return unary_union([footprint_polygon(p, footprint, margin) for p in dense])
+    parts = []
+    for a in range(0, len(dense), 48):
+        check_cancel(cancel, "route corridor")
+        parts.append(unary_union([footprint_polygon(p, footprint, margin) for p in dense[a:a + 48]]))
+    return unary_union(parts)
 
 
 def initial_blockers(world: Scene, corridor: Polygon, path: Sequence[Pose2] | None = None) -> list[str]:
@@ -141,7 +148,8 @@ def reference_paths(world: Scene, nav: NavContext, max_paths: int = 3, max_queri
             line.hausdorff_distance(LineString([(p.x, p.y) for p in r.path])) < DUPLICATE_PATH_TOL for r in found
         )
         if not duplicate:
-            found.append(ReferencePath(len(found), path, path_length(path), sweep_corridor(path, fp, margin)))
+            found.append(ReferencePath(len(found), path, path_length(path),
+                                       sweep_corridor(path, fp, margin, nav.cancel)))
             if progress:
                 progress(f"reference path {len(found)}: {found[-1].length:.2f} m")
             if len(found) >= max_paths:

@@ -23,6 +23,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from namo_bt.geometry import Pose2, wrap_angle
+from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.exact import ExactObstacles
 
 #: Overlap smaller than this (m) counts as touching, not colliding.
@@ -129,13 +130,17 @@ class OccupancyGrid:
         return cls(b, float(resolution), occ)
 
     @classmethod
-    def from_polygons(cls, bounds, polygons: Iterable[BaseGeometry], resolution: float = 0.05) -> OccupancyGrid:
-        """Rasterise polygons: a cell is occupied when a polygon overlaps it with positive area."""
+    def from_polygons(cls, bounds, polygons: Iterable[BaseGeometry], resolution: float = 0.05,
+                      cancel: CancelChecker | None = None) -> OccupancyGrid:
+        """Rasterise polygons: a cell is occupied when a polygon overlaps it with positive area (``cancel``
+        is polled between polygons: a world of a hundred boxes takes a few hundred ms)."""
         polygons = list(polygons)
         grid = cls.empty(bounds, resolution)
         grid.exact = ExactObstacles.of(grid.bounds, polygons)
         grid.core = np.zeros_like(grid.occupied)
-        for poly in polygons:
+        for k, poly in enumerate(polygons):
+            if k % 8 == 0:
+                check_cancel(cancel, "rasterising obstacles")
             grid._rasterize(poly)
         return grid
 

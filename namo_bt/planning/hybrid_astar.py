@@ -382,6 +382,7 @@ class HybridAStar:
         start, goal = self.start, self.goal
         self.rotation_cost = cfg.rotation_cost
         heur = heuristic_for(self.grid, goal, self.minor, cfg.heuristic_resolution)
+        check_cancel(self.cancel, "Hybrid A*")          # the heuristic's Dijkstra is one long call
         h0 = heur(start.x, start.y)
         if not math.isfinite(h0):
             return "no_path", [], []
@@ -504,6 +505,7 @@ class HybridAStar:
         out = [np.array([cur])]
         i = 0
         while i < n - 1:      # bounded work (O(n log n) links): no deadline, so the result is reproducible
+            check_cancel(self.cancel, "path shortcutting")
             cands = _candidates(i, n)
             found = None
             failed_after = n
@@ -587,6 +589,7 @@ def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint:
     if not grid.footprint_free(goal, footprint, margin):
         return SearchOutcome("invalid_goal", reason=f"goal pose {goal.as_deg_list()} is in collision "
                              "or out of bounds")
+    check_cancel(cancel, "Hybrid A*")
     if not centre_connected(grid, start, goal, planner.minor):
         return SearchOutcome("no_path", reason="the goal is not reachable: no free corridor wide enough for the "
                                                "footprint connects start and goal")

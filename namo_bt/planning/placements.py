@@ -28,9 +28,13 @@ import shapely
 from shapely.geometry import Polygon
 
 from namo_bt.geometry import Pose2
+from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.exact import ExactObstacles, rectangle_corners
 from namo_bt.planning.push_search import PushSearch, compose_many
 from namo_bt.scene import OVERLAP_TOLERANCE, MovableBox
+
+#: Candidates placed per exact test between two polls of the cancel checker.
+CHUNK = 400
 
 
 @dataclass(frozen=True)
@@ -89,8 +93,10 @@ class CandidateGenerator:
 
     def __init__(self, search: PushSearch, box: MovableBox, robot_pose: Pose2, approachable: np.ndarray,
                  exact: ExactObstacles, bounds: tuple[float, float, float, float], *, spacing: float,
-                 yaw_offsets: tuple[float, ...], clearance: float, protect: Polygon | None):
+                 yaw_offsets: tuple[float, ...], clearance: float, protect: Polygon | None,
+                 cancel: CancelChecker | None = None):
         self.search = search
+        self.cancel = cancel
         self.box = box
         self.poses = lattice_poses(box, bounds, spacing, yaw_offsets if search.can_turn else (0.0,))
         self.exact = exact
@@ -100,7 +106,7 @@ class CandidateGenerator:
         pre = compose_many(box.pose.as_tuple(), tab.precontact)
         reach = approachable if approachable.any() else np.ones(len(pre), dtype=bool)
         self.approach = float(np.min(np.hypot(pre[reach, 0] - robot_pose.x, pre[reach, 1] - robot_pose.y)))
-        self.curves = single_mode_curves(search, box.pose, reach)
+        self.curves = single_mode_curves(search, box.pose, reach, cancel=cancel)
         faces = np.array([m.face for m in tab.modes])
         other_face = faces[:, None] != faces[None, :]
         self.switch_walk = float(np.min(tab.switch_distance[other_face])) if other_face.any() else 0.0
@@ -117,7 +123,11 @@ class CandidateGenerator:
         d = geo[i, j]
         sel = np.flatnonzero(np.isfinite(d) & (d > self.done) & (d <= limit))
         self.done = limit
-        ok = placeable(self.poses[sel], self.box, self.exact, self.clearance, self.protect)
+        ok = np.zeros(len(sel), dtype=bool)
+        for a in range(0, len(sel), CHUNK):     # thousands of exact tests: poll the cancel checker between
+            check_cancel(self.cancel, "relocation targets")
+            ok[a:a + CHUNK] = placeable(self.poses[sel[a:a + CHUNK]], self.box, self.exact, self.clearance,
+                                        self.protect)
         self.unplaceable.append(self.poses[sel[~ok]])
         sel = sel[ok]
         poses, dist = self.poses[sel], d[sel]
@@ -131,16 +141,19 @@ class CandidateGenerator:
         straight = np.hypot(poses[:, 0] - q.x, poses[:, 1] - q.y)
         turn = np.abs((poses[:, 2] - q.yaw + math.pi) % (2 * math.pi) - math.pi)
         travel = np.maximum(np.maximum(geodesic, straight), turn * (s.min_travel / s.max_dtheta))
-        switch = ~on_curves(poses, self.curves, s.p.pos_tol + s.p.step / 2.0, s.p.yaw_tol + s.max_dtheta / 2.0)
+        switch = ~on_curves(poses, self.curves, s.p.pos_tol + s.p.step / 2.0, s.p.yaw_tol + s.max_dtheta / 2.0,
+                            cancel=self.cancel)
         return s.alpha * travel + s.gamma * self.approach + (s.beta + s.gamma * self.switch_walk) * switch
 
 
-def single_mode_curves(search: PushSearch, start: Pose2, modes: np.ndarray, max_steps: int = 80) -> np.ndarray:
+def single_mode_curves(search: PushSearch, start: Pose2, modes: np.ndarray, max_steps: int = 80,
+                       cancel: CancelChecker | None = None) -> np.ndarray:
     """(K, 3) box poses after 1..n pushes of each mode in ``modes`` (bool mask) from ``start``, each curve
     cut at its first step whose box pose or robot contact pose is blocked (the push cannot go on)."""
     tab = search.table
     out = []
     for k in np.flatnonzero(modes).tolist():
+        check_cancel(cancel, "relocation targets")
         q = start.as_tuple()
         step = tab.motion[k][None, :]
         curve = []
@@ -155,12 +168,14 @@ def single_mode_curves(search: PushSearch, start: Pose2, modes: np.ndarray, max_
     return np.concatenate(out) if out else np.zeros((0, 3))
 
 
-def on_curves(poses: np.ndarray, curves: np.ndarray, pos_tol: float, yaw_tol: float) -> np.ndarray:
+def on_curves(poses: np.ndarray, curves: np.ndarray, pos_tol: float, yaw_tol: float,
+              cancel: CancelChecker | None = None) -> np.ndarray:
     """(N,) bool: a pose lies within the tolerances of some point of ``curves`` (chunked distance test)."""
     out = np.zeros(len(poses), dtype=bool)
     if len(curves) == 0:
         return out
     for a in range(0, len(poses), 512):
+        check_cancel(cancel, "relocation targets")
         p = poses[a:a + 512]
         d = np.hypot(p[:, None, 0] - curves[None, :, 0], p[:, None, 1] - curves[None, :, 1])
         dy = np.abs((p[:, None, 2] - curves[None, :, 2] + math.pi) % (2 * math.pi) - math.pi)

@@ -165,7 +165,8 @@ class PushSearch:
 
     def __init__(self, size: tuple[float, ...], raster: ObstacleRaster, robot_footprint: tuple[float, float],
                  robot_margin: float, alpha: float, beta: float, gamma: float,
-                 params: PushSearchParams | None = None, exact: OccupancyGrid | None = None):
+                 params: PushSearchParams | None = None, exact: OccupancyGrid | None = None,
+                 cancel: CancelChecker | None = None):
         self.size = size
         #: a grid of the same obstacles backed by their real polygons: box and robot poses the
         #: (conservative, ~7-10 cm) raster rejects are re-checked on it, so a box that fits a gap with a
@@ -187,7 +188,9 @@ class PushSearch:
                                self.p.box_clearance - self.p.exact_box_clearance)
         from scipy import ndimage
 
+        check_cancel(cancel, "push search")            # each map of this constructor is one long call
         clear = ndimage.distance_transform_edt(~raster.occ) * raster.res
+        check_cancel(cancel, "push search")
         # optimistic for the heuristic: the raster grows obstacles by up to a cell diagonal
         slack = 1.5 * raster.res if exact is not None else 0.0
         self.box_disc_free = clear + slack > min(size[0], size[1]) / 2.0
@@ -397,7 +400,9 @@ class PushSearch:
             if not start_ok.any():
                 return PushSearchFailure("not_approachable", 0)
         dist0 = start.distance_to(goal)
+        check_cancel(cancel, "push search")
         self._geo = self.geodesic_to(goal, limit=GEODESIC_LIMIT_FACTOR * dist0 + GEODESIC_LIMIT_PAD)
+        check_cancel(cancel, "push search")             # (the geodesic field is one Dijkstra call)
         budget = min(p.max_expansions, 120 + p.budget_per_metre * dist0)
         si, sj = self._cell(start.x, start.y)
         if not math.isfinite(self._geo[si, sj]):

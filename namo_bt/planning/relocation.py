@@ -179,8 +179,10 @@ class _Planner:
         self.bounds_poly = world.bounds_polygon
         polys = [p for _, p in self._fixed_polys] + [p for _, p in self._other_polys]
         raster = ObstacleRaster(world.bounds, polys, resolution=0.05)
+        check_cancel(nav.cancel, "relocation")      # each of these maps takes tens of ms on a large world
         pl = world.planner
-        exact_grid = OccupancyGrid.from_polygons(world.bounds, polys, resolution=0.05)
+        exact_grid = OccupancyGrid.from_polygons(world.bounds, polys, resolution=0.05, cancel=nav.cancel)
+        check_cancel(nav.cancel, "relocation")
         self.exact = exact_grid.exact
         # a box that stands closer to something than the search's clearance (pressed against a wall) may
         # still slide along it: the least clearance it must keep is never more than it has
@@ -190,9 +192,11 @@ class _Planner:
         self.placement_clearance = min(params.placement_clearance, self.clearance0)
         self.search = PushSearch(self.box.size, raster, world.robot.footprint, pl.safety_margin,
                                  pl.alpha, pl.beta, pl.gamma, replace(params.push, exact_box_clearance=clearance),
-                                 exact=exact_grid)
+                                 exact=exact_grid, cancel=nav.cancel)
         self.search.set_cancel(nav.cancel)
+        check_cancel(nav.cancel, "relocation")
         full = ObstacleRaster(world.bounds, polys + [self.box.polygon], resolution=0.05)
+        check_cancel(nav.cancel, "relocation")
         free = self.search.robot_passable(full.occ)
         self.approachable = self.search.approachable_modes(free, robot_pose, self.box.pose)
         self._separation: tuple[str, ...] | None = None
@@ -476,7 +480,7 @@ def _search_targets(pl: _Planner, protect: Polygon | None, exclude_targets: Sequ
     params, world, nav, obstacle_id, cost_bound = pl.params, pl.world, pl.nav, pl.oid, pl.cost_bound
     gen = CandidateGenerator(pl.search, pl.box, pl.robot_pose, pl.approachable, pl.exact, world.bounds,
                              spacing=params.candidate_spacing, yaw_offsets=params.yaw_offsets_deg,
-                             clearance=pl.placement_clearance, protect=protect)
+                             clearance=pl.placement_clearance, protect=protect, cancel=nav.cancel)
     rejected: list[RejectedCandidate] = []
     feasible: list[Relocation] = []
     failed: list[Pose2] = []
@@ -548,7 +552,9 @@ def _placement_rejections(pl: _Planner, gen: CandidateGenerator, count: int) -> 
     q = pl.box.pose
     order = np.argsort(np.hypot(poses[:, 0] - q.x, poses[:, 1] - q.y), kind="stable")[:count]
     out = []
-    for x, y, t in poses[order].tolist():
+    for k, (x, y, t) in enumerate(poses[order].tolist()):
+        if k % 32 == 0:
+            check_cancel(pl.nav.cancel, "relocation")
         bad = pl.check_placement(Pose2(x, y, t))
         if bad is not None:
             out.append(bad)

@@ -84,13 +84,17 @@ class NavContext:
                 self._grids.popitem(last=False)
             entry = self._fixed.get(id(world.fixed))
             if entry is None or entry[0] is not world.fixed or entry[1].bounds != tuple(world.bounds):
-                entry = (world.fixed, OccupancyGrid.from_scene(world, resolution=self.resolution,
-                                                               include_movable=False))
+                entry = (world.fixed, OccupancyGrid.from_polygons(
+                    world.bounds, [f.polygon for f in world.fixed], resolution=self.resolution, cancel=self.cancel))
                 self._fixed[id(world.fixed)] = entry
             base = entry[1]
             polys = [m.polygon for m in world.movable]
-            g = base.with_stamps([st for m, p in zip(world.movable, polys, strict=True)
-                                  for st in self._stamps(base, m, p)], polys)
+            stamps = []
+            for k, (m, p) in enumerate(zip(world.movable, polys, strict=True)):
+                if k % 8 == 0:
+                    check_cancel(self.cancel, "navigation grid")
+                stamps += self._stamps(base, m, p)
+            g = base.with_stamps(stamps, polys)
             if extra_polygons or allowed is not None:
                 g = g.with_mask(forbidden_mask(g, extra_polygons, allowed), extra_polygons, allowed)
             self._grids[key] = g
@@ -103,6 +107,7 @@ class NavContext:
         the search effort (for local queries such as walking round a box: no sampling fallback)."""
         check_cancel(self.cancel, "navigation query")
         grid = self.grid(world, extra_polygons, tag, allowed)
+        check_cancel(self.cancel, "navigation query")
         limit = self.time_limit if time_limit is None else time_limit
         # searches are effort-bounded, so the answer does not depend on the time limit (a safety net):
         # cache by world and endpoints only, and never cache a wall-clock timeout
