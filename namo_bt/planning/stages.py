@@ -148,7 +148,7 @@ def decide_detour_or_interact(scene: Scene, ctx: PlanningContext, *, prune: bool
 
     ``prune``: skip hypotheses, and stop relocation searches, whose lower bound on J_total cannot beat the
     best plan found so far (``False`` expands everything)."""
-    pl, say = scene.planner, ctx.progress
+    say = ctx.progress
     hyps = [navigation_hypothesis(scene, ctx)]
     check_cancel(ctx.cancel, "planning")
     say("reference paths with all movables removed")
@@ -156,6 +156,34 @@ def decide_detour_or_interact(scene: Scene, ctx: PlanningContext, *, prune: bool
     seen: set[frozenset[str]] = set()
     namo_hyps: list[Hypothesis] = []
     best = hyps[0].J_total if hyps[0].feasible else math.inf
+    best = _expand_references(scene, ctx, refs, seen, namo_hyps, best, prune)
+    if not math.isfinite(best) and refs:
+        # nothing feasible: the alternative reference paths had a bounded search effort; look again
+        # without that bound before giving up (a scene whose only solution lies on a hard-to-find way)
+        say("no feasible hypothesis: alternative reference paths with the full search")
+        more = reference_paths(scene, ctx.nav, max_paths=max_reference_paths, progress=say,
+                               alternative_expansions=None)
+        fresh = [r for r in more if all(r.path != old.path for old in refs)]
+        for i, r in enumerate(fresh):
+            r.index = len(refs) + i
+        _expand_references(scene, ctx, fresh, seen, namo_hyps, best, prune)
+        refs = refs + fresh
+    if not namo_hyps and not hyps[0].feasible:
+        namo_hyps.append(Hypothesis("NAMO", "namo", False, reason=_no_namo_reason(scene, ctx.nav, refs)))
+    if len(namo_hyps) > 1:
+        for k, h in enumerate(namo_hyps):
+            h.label = f"NAMO-{chr(ord('A') + k)}" if k < 26 else f"NAMO-{k + 1}"
+    hyps += namo_hyps
+    feasible = [i for i, h in enumerate(hyps) if h.feasible and h.J_total is not None]
+    selected = min(feasible, key=lambda i: (hyps[i].J_total, i)) if feasible else None
+    return NamoPlan(scene, hyps, selected, {}, refs, ctx.nav.queries, ctx.params.pusher.kind)
+
+
+def _expand_references(scene: Scene, ctx: PlanningContext, refs: list[ReferencePath], seen: set[frozenset[str]],
+                       namo_hyps: list[Hypothesis], best: float, prune: bool) -> float:
+    """NAMO hypotheses of ``refs`` (appended to ``namo_hyps``; key-blocker sets in ``seen`` are not
+    expanded again); returns the best J_total so far."""
+    pl, say = scene.planner, ctx.progress
     for k, ref in enumerate(refs):
         bound = hypothesis_lower_bound(scene, ref)
         if prune and bound >= best:
@@ -175,15 +203,7 @@ def decide_detour_or_interact(scene: Scene, ctx: PlanningContext, *, prune: bool
         if hyp.feasible and hyp.J_total is not None:
             best = min(best, hyp.J_total)
         namo_hyps.append(hyp)
-    if not namo_hyps and not hyps[0].feasible:
-        namo_hyps.append(Hypothesis("NAMO", "namo", False, reason=_no_namo_reason(scene, ctx.nav, refs)))
-    if len(namo_hyps) > 1:
-        for k, h in enumerate(namo_hyps):
-            h.label = f"NAMO-{chr(ord('A') + k)}" if k < 26 else f"NAMO-{k + 1}"
-    hyps += namo_hyps
-    feasible = [i for i, h in enumerate(hyps) if h.feasible and h.J_total is not None]
-    selected = min(feasible, key=lambda i: (hyps[i].J_total, i)) if feasible else None
-    return NamoPlan(scene, hyps, selected, {}, refs, ctx.nav.queries, ctx.params.pusher.kind)
+    return best
 
 
 # ======================================================================================================
