@@ -62,16 +62,16 @@ class ProgressLine:
             node = running[-1] if running else None
         name = node.name if node else executive.tree.root.status.value
         phase = (node.behaviour.feedback_message or "")[:60] if node else ""
-        storage = py_trees.blackboard.Blackboard.storage
+        value = executive.blackboard_value
         parts = [f"t={self.mission.sim_time():6.1f}s", f"node {name}"]
         if phase:
             parts.append(phase)
-        rel, rels = storage.get("/" + K.RELOCATION), storage.get("/" + K.RELOCATIONS) or []
+        rel, rels = value(K.RELOCATION), value(K.RELOCATIONS) or []
         if rel is not None and node is not None and node.node_id not in ("Navigate", "ObserveWorld") \
                 and node.category == "skill":
-            idx = storage.get("/" + K.RELOCATION_INDEX) or 0
+            idx = value(K.RELOCATION_INDEX) or 0
             parts.append(f"pushing {rel.obstacle} ({idx + 1}/{max(len(rels), 1)})")
-        replans = storage.get("/" + K.REPLANS) or 0
+        replans = value(K.REPLANS) or 0
         if replans:
             parts.append(f"replans {replans}")
         return name, " | ".join(parts)

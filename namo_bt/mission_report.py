@@ -66,12 +66,11 @@ class RunFacts:
 
 def facts_of(mission: Any, outcome: Any, error: str, wall: float) -> RunFacts:
     """The facts of a finished :class:`~namo_bt.mission.Mission` (its recorder, planner, session, tree)."""
-    import py_trees
-
     from namo_bt.bt import keys as K
+    from namo_bt.bt.executive import Executive
     from namo_bt.report import llm_requests
 
-    storage = py_trees.blackboard.Blackboard.storage
+    value = Executive.blackboard_value
     rec, c = mission.recorder, mission.config
     return RunFacts(
         scene=mission.scene, config=c, outcome=outcome, error=error, wall_s=wall,
@@ -80,8 +79,8 @@ def facts_of(mission: Any, outcome: Any, error: str, wall: float) -> RunFacts:
         skill_failures=list(rec.skill_failures) if rec is not None else [],
         contact_switches=rec.contact_switches if rec is not None else 0,
         plans=list(getattr(mission.planning, "plans", []) or []),
-        executing=storage.get("/" + K.HYPOTHESIS), replans=int(storage.get("/" + K.REPLANS) or 0),
-        llm_requests=llm_requests(mission.planning), llm_fallbacks=int(storage.get("/" + K.LLM_CALLS) or 0),
+        executing=value(K.HYPOTHESIS), replans=int(value(K.REPLANS) or 0),
+        llm_requests=llm_requests(mission.planning), llm_fallbacks=int(value(K.LLM_CALLS) or 0),
         robot_stopped=mission.session.robot_stopped if mission.session is not None else None,
         backend_pid=mission.session.pid if mission.session is not None else None,
         physics=mission.link.info.physics if mission.link is not None else c.physics,

@@ -93,6 +93,19 @@ class Executive:
     def root(self) -> py_trees.behaviour.Behaviour:
         return self.tree.root
 
+    # --- reading the blackboard from outside the tree (hooks, reports, debug views) -------------------
+    @staticmethod
+    def blackboard_value(key: str, default: Any = None) -> Any:
+        """The value of blackboard ``key`` (no leading '/'), ``default`` when unset: the one way code
+        outside the tree's leaves reads it (leaves use their ports)."""
+        return py_trees.blackboard.Blackboard.storage.get("/" + key.lstrip("/"), default)
+
+    @staticmethod
+    def blackboard_copy() -> dict[str, Any]:
+        """A shallow copy of the whole blackboard, keys without the leading '/' (safe to read from another
+        thread while the tree ticks: the copy is made in one C-level call)."""
+        return {k.lstrip("/"): v for k, v in dict(py_trees.blackboard.Blackboard.storage).items()}
+
     def add_visitor(self, visitor: py_trees.visitors.VisitorBase) -> None:
         """Run ``visitor`` on every node ticked from the next tick on."""
         self.behaviour_tree.add_visitor(visitor)

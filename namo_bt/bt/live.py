@@ -9,8 +9,6 @@ from __future__ import annotations
 import sys
 from typing import IO, Any
 
-import py_trees
-
 from namo_bt.bt.render import text_tree
 
 SHOWN_KEYS = ("strategy", "blockers", "relocation_index", "replans", "llm_calls", "failure", "last_error")
@@ -30,10 +28,10 @@ class LiveView:
         tree = executive.tree
         statuses = {n.path: n.behaviour.status.value for n in tree.nodes}
         lines = [f"tick {executive.ticks}  root {tree.root.status.value}", text_tree(tree.nodes, statuses, self.ascii_only)]
-        storage = py_trees.blackboard.Blackboard.storage
+        values = executive.blackboard_copy()
         for key in SHOWN_KEYS:
-            if f"/{key}" in storage:
-                lines.append(f"  {key}: {str(storage['/' + key])[:100]}")
+            if key in values:
+                lines.append(f"  {key}: {str(values[key])[:100]}")
         return "\n".join(lines)
 
     def __call__(self, executive: Any) -> None:

@@ -26,8 +26,6 @@ import threading
 import time
 from typing import Any
 
-import py_trees
-
 from namo_bt.bt.snapshot import to_jsonable
 from namo_bt.errors import UserError
 from namo_bt.groot2.model import GrootTree, groot_tree
@@ -95,12 +93,12 @@ class StatusBuffer:
             return out
 
 
-def blackboard_dump(names: list[str], known: set[str]) -> bytes:
-    """msgpack ``{name: {key: value}}`` for each requested instance name we have."""
+def blackboard_dump(names: list[str], known: set[str], blackboard: dict[str, Any]) -> bytes:
+    """msgpack ``{name: {key: value}}`` for each requested instance name we have (``blackboard``: the
+    executive's copy, :meth:`~namo_bt.bt.executive.Executive.blackboard_copy`)."""
     import msgpack
 
-    storage = dict(py_trees.blackboard.Blackboard.storage)     # a C-level copy: safe against the executive
-    values = {key.lstrip("/"): to_jsonable(value) for key, value in storage.items()}
+    values = {key: to_jsonable(value) for key, value in blackboard.items()}
     return msgpack.packb({name: values for name in names if name in known}, use_bin_type=True)
 
 
@@ -117,6 +115,8 @@ class Groot2Server:
 
         self.model: GrootTree | None = None
         self.status: StatusBuffer | None = None
+        #: the executive this server is hooked into (its blackboard is read through it)
+        self.executive: Any = None
         self.uuid = random_tree_uuid()
         self.last_heartbeat = 0.0
         self.requests = 0
@@ -147,6 +147,8 @@ class Groot2Server:
         self.model = model
 
     def __call__(self, executive: Any = None) -> None:
+        if executive is not None:
+            self.executive = executive
         if self.model is None and executive is not None:
             self.set_tree(executive.tree)
         if self.status is not None:
@@ -190,7 +192,8 @@ class Groot2Server:
             return [b"error", b"must be 2 parts message"]
         if kind is RequestType.BLACKBOARD:
             names = [n for n in parts[1].decode("utf-8", "replace").split(";") if n]
-            return [head, blackboard_dump(names, self.names)]
+            values = self.executive.blackboard_copy() if self.executive is not None else {}
+            return [head, blackboard_dump(names, self.names, values)]
         if kind is RequestType.TOGGLE_RECORDING:
             return self._recording(head, parts[1])
         if kind is RequestType.GET_TRANSITIONS:
