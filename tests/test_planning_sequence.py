@@ -46,3 +46,19 @@ def test_route_after_relocations_goes_through_the_pose_after_the_push_when_the_l
     assert last.robot_after in out.route                    # the route passes where the push left the robot
     grid = nav.grid(out.world)
     assert grid.path_free(out.route[1:-1], scene.robot.footprint, 0.0)
+
+
+def test_a_blocker_that_cannot_be_pushed_says_which_faces_the_robot_reaches_and_what_the_pushes_did():
+    import math
+
+    from namo_bt.planning.relocation import RejectedCandidate, RelocationResult, face_compass
+    from namo_bt.planning.sequence import _why_no_push
+
+    assert [face_compass(f, 0.0) for f in ("front", "back", "left", "right")] == ["east", "west", "north", "south"]
+    assert face_compass("front", math.pi / 2) == "north" and face_compass("front", math.radians(45)) == "north-east"
+    t = Pose2(0.0, 0.0, 0.0)
+    res = RelocationResult(None, [RejectedCandidate(t, "placement_occupied"), RejectedCandidate(t, "no_downstream_path"),
+                                  RejectedCandidate(t, "no_downstream_path")], candidates_tried=2,
+                           reachable_faces=("west",))
+    assert _why_no_push(res) == ": the robot reaches only its west face; 2 pushes tried (no_downstream_path 2)"
+    assert _why_no_push(RelocationResult(None)) == ": the robot reaches none of its faces"

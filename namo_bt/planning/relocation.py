@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from shapely.geometry import LineString, Polygon
 
-from namo_bt.contact import ContactMode, select_face
+from namo_bt.contact import ContactMode, inward_normal, select_face
 from namo_bt.geometry import Pose2, footprint_polygon, wrap_angle
 from namo_bt.planning.blockers import sweep_corridor
 from namo_bt.planning.box_raster import ObstacleRaster, path_length
@@ -134,6 +134,8 @@ class RelocationResult:
     alternatives: list[Relocation] = field(default_factory=list)   # all verified ones, cheapest first
     bounded: bool = False            # the search stopped on the caller's cost bound
     corridor_relaxed: bool = False   # no target outside the route corridor: Phi_nav alone decided
+    #: the box's faces the robot can reach from where it stands, as compass directions of their normals
+    reachable_faces: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -474,6 +476,25 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
     return relaxed
 
 
+#: Rejections decided by the target's placement alone (no push was searched for them).
+PLACEMENT_KINDS = ("out_of_bounds", "placement_occupied", "in_route_corridor")
+_COMPASS = ("east", "north-east", "north", "north-west", "west", "south-west", "south", "south-east")
+
+
+def face_compass(face: str, yaw: float) -> str:
+    """The compass direction ('north', 'south-west', ...) a face of a box at heading ``yaw`` looks to."""
+    nx, ny = -inward_normal(face)
+    angle = math.degrees(math.atan2(ny, nx) + yaw) % 360.0
+    return _COMPASS[round(angle / 45.0) % 8]
+
+
+def reachable_faces(pl: _Planner) -> tuple[str, ...]:
+    """Compass names of the faces with at least one mode the robot can reach (see approachable_modes)."""
+    modes = pl.search.table.modes
+    faces = dict.fromkeys(m.face for m, ok in zip(modes, pl.approachable.tolist(), strict=True) if ok)
+    return tuple(face_compass(f, pl.box.pose.yaw) for f in faces)
+
+
 def _search_targets(pl: _Planner, protect: Polygon | None, exclude_targets: Sequence[Pose2],
                     progress: Callable[[str], None] | None) -> RelocationResult:
     """Best-first evaluation of the candidate targets outside ``protect`` (see :func:`plan_relocation`)."""
@@ -508,7 +529,8 @@ def _search_targets(pl: _Planner, protect: Polygon | None, exclude_targets: Sequ
     rejected = _placement_rejections(pl, gen, params.recorded_rejections) + rejected
     feasible.sort(key=lambda r: r.J_man)
     bounded = bounded or any(r.kind == "over_cost_bound" for r in rejected)
-    return RelocationResult(feasible[0] if feasible else None, rejected, tried, feasible, bounded)
+    return RelocationResult(feasible[0] if feasible else None, rejected, tried, feasible, bounded,
+                            reachable_faces=reachable_faces(pl))
 
 
 def _best_first(gen: CandidateGenerator, limits: Sequence[float], alpha: float,

@@ -36,7 +36,13 @@ from shapely.geometry import Polygon
 from namo_bt.geometry import Pose2
 from namo_bt.planning.blockers import ReferencePath
 from namo_bt.planning.cancel import check_cancel
-from namo_bt.planning.relocation import Relocation, RelocationParams, RelocationResult, plan_relocation
+from namo_bt.planning.relocation import (
+    PLACEMENT_KINDS,
+    Relocation,
+    RelocationParams,
+    RelocationResult,
+    plan_relocation,
+)
 from namo_bt.planning.world_nav import NavContext
 from namo_bt.scene import Scene
 
@@ -241,10 +247,27 @@ class BlockerSequencer:
             reason = (f"no relocation of {oid} lets this hypothesis beat the best plan in hand "
                       f"(J_man budget {bound:.2f})")
         else:
-            kinds: dict[str, int] = {}
-            for rej in res.rejected:
-                kinds[rej.kind] = kinds.get(rej.kind, 0) + 1
-            summary = ", ".join(f"{k} {n}" for k, n in sorted(kinds.items(), key=lambda kv: -kv[1]))
-            reason = f"key blocker {oid} cannot be relocated ({summary or 'no candidates'})"
+            reason = f"key blocker {oid} cannot be relocated ({_kinds(res.rejected) or 'no candidates'})"
+            reason += _why_no_push(res)
         return RelocationFailure(reason, oid, res, i, world, robot, list(self.blockers), list(done), list(aux),
                                  list(deps), self.reference)
+
+
+def _kinds(rejected: list) -> str:
+    """'kind count, ...' of rejections, most frequent first."""
+    kinds: dict[str, int] = {}
+    for rej in rejected:
+        kinds[rej.kind] = kinds.get(rej.kind, 0) + 1
+    return ", ".join(f"{k} {n}" for k, n in sorted(kinds.items(), key=lambda kv: -kv[1]))
+
+
+def _why_no_push(res: RelocationResult) -> str:
+    """Which faces the robot can push from and what became of the pushes tried from them, e.g. ': the robot
+    reaches only its west face; 12 pushes tried (no_downstream_path 8, push_path_blocked 4)'."""
+    faces = res.reachable_faces
+    if not faces:
+        return ": the robot reaches none of its faces"
+    where = f"only its {faces[0]} face" if len(faces) == 1 else f"its {', '.join(faces)} faces"
+    pushed = [r for r in res.rejected if r.kind not in PLACEMENT_KINDS]
+    tried = f"; {res.candidates_tried} pushes tried ({_kinds(pushed)})" if pushed else "; no target to push to"
+    return f": the robot reaches {where}{tried}"
