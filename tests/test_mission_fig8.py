@@ -25,9 +25,6 @@ def test_lcr_pushing_executes_namo_a_in_scene_2(lcr_scene_2):
     assert report.contact_switches >= 1                   # a compound relocation: push out, switch, push aside
 
 
-@pytest.mark.xfail(reason="known regression (issue 17 note): since the staged planner and the per-segment "
-                          "Relocate subtree were merged, the plan's south-side variant of this symmetric scene "
-                          "fails its left/R contact switch and the mission needs a replan", strict=False)
 def test_lcr_pushing_in_scene_2_needs_no_replan_and_lands_the_box(lcr_scene_2):
     report = lcr_scene_2
     assert report.plan_history == ["NAMO-A"], (report.plan_history, report.execution_failures)
