@@ -20,7 +20,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
-import py_trees
 from namo_bt.skills.base import SkillBehaviour
 from namo_bt.skills.link import Observation
 from namo_bt.skills.push_config import PushConfig
@@ -28,7 +27,6 @@ from namo_bt.skills.push_task import PhaseTick, PushTask
 from namo_bt.skills.push_tracker import PusherTracker
 from py_trees.common import Status
 
-from namo_bt.bt import keys as K
 from namo_bt.bt.failure import ErrorCode
 from namo_bt.contact import ContactMode
 from namo_bt.control.factory import make_controller
@@ -85,13 +83,6 @@ class SwitchHandover:
     segment_start: Pose2 | None
 
 
-def blackboard_scene() -> Scene | None:
-    try:
-        return py_trees.blackboard.Blackboard.get(K.SCENE)
-    except KeyError:
-        return None
-
-
 class RobotSkill(SkillBehaviour):
     """Base of the real skill leaves: a phase per activation, one command per tick."""
 
@@ -105,9 +96,9 @@ class RobotSkill(SkillBehaviour):
 
     # -- shared context --------------------------------------------------------------------------
     def scene(self) -> Scene:
-        scene = getattr(self.robot, "scene", None) or blackboard_scene()
+        scene = getattr(self.robot, "scene", None)     # the link carries it: leaves read no undeclared key
         if scene is None:
-            raise BackendError(f"{self.name}: no scene (BackendLink(scene=...) or the 'scene' blackboard key)")
+            raise BackendError(f"{self.name}: no scene (the robot link needs one: BackendLink(client, scene))")
         return scene
 
     def make_controller(self) -> WholeBodyController:

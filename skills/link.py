@@ -127,7 +127,7 @@ class BackendLink:
         """``scene`` (default: the link's) with the robot start and every box at its observed pose."""
         base_scene = scene or self.scene
         if base_scene is None:
-            raise BackendError("the skills need the scene (BackendLink(scene=...) or the 'scene' blackboard key)")
+            raise BackendError("the skills need the scene (BackendLink(client, scene))")
         obs = self.last or self.sense()
         return observed_scene(base_scene, obs)
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from concurrent.futures import Future
 
-from namo_bt.skills.common import RobotSkill, blackboard_scene
+from namo_bt.skills.common import RobotSkill
 from namo_bt.skills.drive import FollowParams, PathFollower
 from namo_bt.skills.link import Observation, observed_scene
 from namo_bt.skills.push_phases import PLANNER_POOL
@@ -103,9 +103,7 @@ class NavigateSkill(RobotSkill):
         goal = route[-1] if route else self.ports.get("goal")
         if goal is None:
             raise ValueError(f"{self.name}: neither a route nor a goal on the blackboard")
-        scene = getattr(self.robot, "scene", None) or blackboard_scene()
-        if scene is None:
-            raise ValueError(f"{self.name}: no scene to plan in")
+        scene = self.scene()
         return NavigatePhase(scene, goal, route, float(self.ports.get("position_tolerance_m", 0.10)),
                              math.radians(float(self.ports.get("yaw_tolerance_deg", 10.0))),
                              search=self.push_config.search)
