@@ -81,3 +81,57 @@ def test_replanning_a_reconciled_world_gives_the_same_plan(source):
         world = observed(scene, seed)
         fixed = reconcile_with_scene(scene, world["robot"], world["objects"])
         assert signature(plan_namo(scene_with_world(scene, fixed))) == reference
+
+
+# --- robust tie-breaking: the scene itself moved by a fraction of a millimetre, no reconciliation ---------
+
+def perturbed_scene(scene, seed: int):
+    """``scene`` with every box and the robot's start moved as :func:`jitter` does (tools/bench_plan_stability)."""
+    import dataclasses
+
+    rng = random.Random(seed)
+    movable = tuple(dataclasses.replace(m, pose=jitter(m.pose, rng)) for m in scene.movable)
+    robot = dataclasses.replace(scene.robot, start=jitter(scene.robot.start, rng))
+    return dataclasses.replace(scene, movable=movable, robot=robot)
+
+
+def choice(plan) -> tuple:
+    """The selected hypothesis and its boxes with targets rounded to 1 cm / 1 deg."""
+    hyp = plan.selected_hypothesis
+    if hyp is None:
+        return (None,)
+    return (hyp.label, tuple((r.obstacle, round(r.target.x, 2), round(r.target.y, 2),
+                              round(math.degrees(r.target.yaw))) for r in hyp.relocations))
+
+
+@pytest.mark.parametrize("name", ["paper-scene-4", "l-corridor-door-closed"])
+def test_a_sub_millimetre_change_of_the_scene_keeps_the_plan(name):
+    """paper-scene-4: pushing o2 north or south costs the same (a tie decided by the candidates' lattice
+    index, not by 1e-4 of cost noise); l-corridor-door-closed: a robot start 0.2 mm / 0.01 deg off gave
+    another reference route (Hybrid A*'s heuristic cells and off-lattice start yaw), hence another corridor
+    and another target for the door. Both flipped before on some of these seeds."""
+    scene = load_scene(name)
+    reference = choice(plan_namo(scene))
+    assert reference != (None,)
+    for seed in (0, 1, 2):
+        assert choice(plan_namo(perturbed_scene(scene, seed))) == reference, seed
+
+
+def test_routes_do_not_move_with_a_sub_millimetre_start_change():
+    from namo_bt.planning.world_nav import NavContext
+
+    scene = load_scene("l-corridor-door-closed")
+    empty = scene.without_movables()
+    length = NavContext(time_limit=30).plan(empty, scene.robot.start, scene.robot.goal).length
+    for seed in range(4):
+        start = perturbed_scene(scene, seed).robot.start
+        assert NavContext(time_limit=30).plan(empty, start, scene.robot.goal).length == pytest.approx(length, abs=1e-3)
+
+
+def test_near_ties_are_ranked_by_key_not_by_noise():
+    from namo_bt.planning.ties import COST_TIE, rank_with_ties
+
+    # two options 1e-4 apart: the smaller key wins whichever is cheaper; a real difference still counts
+    assert rank_with_ties(["south", "north"], [3.9057, 3.9051], [0, 1]) == ["south", "north"]
+    assert rank_with_ties(["south", "north"], [3.9051, 3.9057], [0, 1]) == ["south", "north"]
+    assert rank_with_ties(["a", "b", "c"], [2.0 + 2 * COST_TIE, 1.0, 2.0], [0, 1, 2]) == ["b", "c", "a"]

@@ -11,6 +11,7 @@ from shapely.geometry import Polygon, box
 from shapely.strtree import STRtree
 
 from namo_bt.geometry import Pose2, footprint_polygon, rectangle_polygon
+from namo_bt.planning.exact import touch_for
 from namo_bt.planning.grid import OccupancyGrid, densify_poses
 from namo_bt.scene import scene_from_dict
 
@@ -73,12 +74,13 @@ def test_footprint_check_is_exact_against_the_occupied_cells():
 
 
 def _shapely_blocked(poses: np.ndarray) -> np.ndarray:
-    """Brute force against the real polygons: overlap with positive area, or outside the bounds."""
+    """Brute force against the real polygons: overlap with positive area, or outside the bounds, of the
+    footprint grown by the margin less the part of it that may be touched (exact.touch_for)."""
     obstacles = shapely.union_all(POLYS)
     area = box(*BOUNDS)
     out = np.zeros(len(poses), dtype=bool)
     for k, (x, y, t) in enumerate(poses):
-        fp = footprint_polygon(Pose2(x, y, t), FOOTPRINT, MARGIN)
+        fp = footprint_polygon(Pose2(x, y, t), FOOTPRINT, MARGIN - touch_for(MARGIN))
         out[k] = fp.difference(area).area > 1e-9 or fp.intersection(obstacles).area > 1e-9
     return out
 

@@ -19,6 +19,7 @@ from shapely.ops import unary_union
 
 from namo_bt.geometry import Pose2, footprint_polygon
 from namo_bt.planning.box_raster import densify, path_length
+from namo_bt.planning.ties import rank_with_ties
 from namo_bt.planning.world_nav import NavContext
 from namo_bt.scene import OVERLAP_TOLERANCE, Scene
 
@@ -150,7 +151,8 @@ def reference_paths(world: Scene, nav: NavContext, max_paths: int = 3, max_queri
         if block is None:
             break
         blocks.append(block)
-    found.sort(key=lambda r: r.length)
+    # shortest first; paths of equal length (a symmetric detour) keep the order they were found in
+    found = rank_with_ties(found, [r.length for r in found], list(range(len(found))))
     for i, r in enumerate(found):
         r.index = i
     return found

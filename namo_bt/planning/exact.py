@@ -22,6 +22,16 @@ from shapely.strtree import STRtree
 
 #: Rectangles are shrunk by this much (m) so that touching an obstacle is not a collision.
 TOUCH = 1e-6
+#: A footprint grown by a margin keeps it when it keeps all but this much of it (m; never more than the
+#: margin itself, so the footprint proper never overlaps anything): a route that grazes a box with its
+#: margin (0.1 mm of clearance) then stays free when the box is reported 0.5 mm / 0.05 deg off, instead
+#: of being blocked and replaced by another route (and another plan).
+MARGIN_TOUCH = 2e-3
+
+
+def touch_for(margin: float) -> float:
+    """The overlap (m) of a footprint grown by ``margin`` that still counts as touching."""
+    return max(TOUCH, min(MARGIN_TOUCH, margin))
 #: Remembered verdicts per rectangle size (:meth:`ExactObstacles.rects_free_memo`) before starting afresh.
 MEMO_LIMIT = 50_000
 
@@ -84,13 +94,15 @@ class ExactObstacles:
             return self
         return self.with_polygons([box(*self.bounds).difference(allowed)])
 
-    def rects_free(self, poses: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
-        """(N,) bool: rectangle at each pose inside the bounds and overlapping no polygon (touching is free)."""
+    def rects_free(self, poses: np.ndarray, half_length: float, half_width: float,
+                   touch: float = TOUCH) -> np.ndarray:
+        """(N,) bool: rectangle at each pose inside the bounds and overlapping no polygon (touching, an
+        overlap up to ``touch`` m, is free)."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         n = len(poses)
         if n == 0:
             return np.zeros(0, dtype=bool)
-        corners = rectangle_corners(poses, half_length - TOUCH, half_width - TOUCH)
+        corners = rectangle_corners(poses, half_length - touch, half_width - touch)
         xmin, ymin, xmax, ymax = self.bounds
         inside = ((corners[..., 0] >= xmin) & (corners[..., 0] <= xmax)
                   & (corners[..., 1] >= ymin) & (corners[..., 1] <= ymax)).all(axis=1)
@@ -103,14 +115,15 @@ class ExactObstacles:
                 free[todo[np.unique(hits[0])]] = False
         return free
 
-    def rects_free_memo(self, poses: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
+    def rects_free_memo(self, poses: np.ndarray, half_length: float, half_width: float,
+                        touch: float = TOUCH) -> np.ndarray:
         """:meth:`rects_free` with the verdicts remembered per pose (these obstacles never change, and the
         planners ask about the same poses again and again: lattice nodes of queries from one start, the
         robot poses of push searches around one box)."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        memo = self._memo.get((half_length, half_width))
+        memo = self._memo.get((half_length, half_width, touch))
         if memo is None:
-            memo = self._memo[(half_length, half_width)] = {}
+            memo = self._memo[(half_length, half_width, touch)] = {}
         elif len(memo) > MEMO_LIMIT:
             memo.clear()
         keys = list(map(tuple, poses.tolist()))
@@ -120,11 +133,11 @@ class ExactObstacles:
         if not miss:
             return np.array(known, dtype=bool)
         if len(miss) == len(keys):
-            out = self.rects_free(poses, half_length, half_width)
+            out = self.rects_free(poses, half_length, half_width, touch)
             memo.update(zip(keys, out.tolist(), strict=True))
             return out
         idx = np.array(miss, dtype=np.intp)
-        found = self.rects_free(poses[idx], half_length, half_width).tolist()
+        found = self.rects_free(poses[idx], half_length, half_width, touch).tolist()
         for i, v in zip(miss, found, strict=True):
             known[i] = v
             memo[keys[i]] = v

@@ -23,7 +23,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from namo_bt.geometry import Pose2, wrap_angle
-from namo_bt.planning.exact import ExactObstacles
+from namo_bt.planning.exact import ExactObstacles, touch_for
 
 #: Overlap smaller than this (m) counts as touching, not colliding.
 EPS = 1e-9
@@ -284,7 +284,7 @@ class OccupancyGrid:
             return np.zeros(0, dtype=bool)
         free, todo, _, x, y, c, s, shp = cls
         if len(todo):
-            free[todo] = self._decide(poses[todo], x[todo], y[todo], c[todo], s[todo], shp)
+            free[todo] = self._decide(poses[todo], x[todo], y[todo], c[todo], s[todo], shp, margin)
         return free
 
     def all_free(self, poses: np.ndarray, footprint, margin) -> bool:
@@ -299,7 +299,7 @@ class OccupancyGrid:
         chunk = 64
         for k in range(0, len(todo), chunk):
             part = todo[k:k + chunk]
-            if not self._decide(poses[part], x[part], y[part], c[part], s[part], shp).all():
+            if not self._decide(poses[part], x[part], y[part], c[part], s[part], shp, margin).all():
                 return False
         return True
 
@@ -309,12 +309,13 @@ class OccupancyGrid:
             pad = self.cache["_core_pad"] = np.pad(self.core, 1, constant_values=True)
         return pad
 
-    def _decide(self, poses, x, y, c, s, shp: FootprintShape) -> np.ndarray:
+    def _decide(self, poses, x, y, c, s, shp: FootprintShape, margin: float = 0.0) -> np.ndarray:
         """Free/blocked for poses the distance filter left open: with polygons, on the polygons themselves
-        (an STRtree query is cheaper than the per-cell test of a large footprint); without, the exact
-        square-vs-rectangle test against the occupied cells."""
+        (an STRtree query is cheaper than the per-cell test of a large footprint; the ``margin`` is kept
+        up to :func:`~namo_bt.planning.exact.touch_for` it); without, the exact square-vs-rectangle test
+        against the occupied cells."""
         if self.exact is not None:
-            return self.exact.rects_free_memo(poses, shp.half_length, shp.half_width)
+            return self.exact.rects_free_memo(poses, shp.half_length, shp.half_width, touch_for(margin))
         free = ~self.padded[self.cell_index(x, y)]
         if free.any():
             free[free] = self._exact_free(x[free], y[free], c[free], s[free], shp)

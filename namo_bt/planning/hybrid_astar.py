@@ -41,6 +41,7 @@ from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.grid import MAX_ROT_STEP, OccupancyGrid, cell_graph, centre_connected
 from namo_bt.planning.pose_space import pose_space_connected
+from namo_bt.planning.ties import cell_index
 
 #: Lattice heading directions (counter-clockwise from +x), 16 of them.
 DIRECTIONS = (
@@ -65,6 +66,10 @@ SUCC_CACHE_LIMIT = 20_000
 #: Straight steps along an off-lattice start yaw (m) and how many of them either way.
 PRE_STEP = 0.2
 MAX_PRE_STEPS = 4
+#: A start yaw this near a lattice heading starts on it (after a turn by at most this much where it stands):
+#: a robot whose yaw is 0.01 deg off (a contact pose of a box turned by that, a simulator's report) gets
+#: the same search, and the same path, as one on the heading, instead of the off-lattice start's.
+YAW_SNAP = math.radians(0.2)
 
 
 @dataclass(frozen=True)
@@ -181,7 +186,9 @@ class Heuristic:
         self.gx, self.gy = goal.x, goal.y
 
     def _cell(self, x: float, y: float) -> tuple[int, int]:
-        return (math.floor((y - self.ymin) / self.cell), math.floor((x - self.xmin) / self.cell))
+        # rounded first (ties.cell_index): lattice nodes of a start on round coordinates lie on cell
+        # borders, and a start 0.1 mm off would otherwise see other cells (another search)
+        return (cell_index(y, self.ymin, self.cell), cell_index(x, self.xmin, self.cell))
 
     def __call__(self, x: float, y: float) -> float:
         i, j = self._cell(x, y)
@@ -400,7 +407,13 @@ class HybridAStar:
         # ("anchors", k pre-steps of PRE_STEP along the start yaw) may also drive straight along the start
         # yaw, so a robot that cannot turn where it stands (e.g. right after a push) backs up first;
         # every anchor roots its own lattice.
-        h_start = _lattice_heading(start.yaw)
+        h_start = _lattice_heading(start.yaw, YAW_SNAP)
+        #: the turn onto a snapped heading, checked here and prefixed to the root's motions
+        snap = None
+        if h_start >= 0 and wrap_angle(float(HEADINGS[h_start]) - start.yaw) != 0.0:
+            snap = np.array([[start.x, start.y, float(HEADINGS[h_start])]])
+            if not self.grid.poses_free(snap, self.footprint, self.margin).all():
+                h_start, snap = -1, None
         c0, s0 = math.cos(start.yaw), math.sin(start.yaw)
         nkey.append((0, 0, 0, h_start))
         best_g = {nkey[0]: 0.0}
@@ -475,7 +488,7 @@ class HybridAStar:
                 nyaw.append(float(HEADINGS[hh]) if hh >= 0 else start.yaw)
                 nkey.append(skey)
                 parent.append(n)
-                motion.append(samples[a:b])
+                motion.append(samples[a:b] if snap is None or n else np.concatenate([snap, samples[a:b]]))
                 g.append(gs)
                 heapq.heappush(heap, (gs + cfg.heuristic_weight * hs, counter, len(nx_) - 1))
                 counter += 1
@@ -560,10 +573,11 @@ def _candidates(i: int, n: int) -> list[int]:
     return out
 
 
-def _lattice_heading(yaw: float) -> int:
+def _lattice_heading(yaw: float, tol: float = 1e-9) -> int:
+    """The lattice heading within ``tol`` of ``yaw``, or -1."""
     diff = np.abs(np.array([wrap_angle(h - yaw) for h in HEADINGS]))
     k = int(np.argmin(diff))
-    return k if diff[k] < 1e-9 else -1
+    return k if diff[k] < tol else -1
 
 
 def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float],

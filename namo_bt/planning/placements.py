@@ -30,6 +30,7 @@ from shapely.geometry import Polygon
 from namo_bt.geometry import Pose2
 from namo_bt.planning.exact import ExactObstacles, rectangle_corners
 from namo_bt.planning.push_search import PushSearch, compose_many
+from namo_bt.planning.ties import cell_index
 from namo_bt.scene import OVERLAP_TOLERANCE, MovableBox
 
 
@@ -40,31 +41,39 @@ class CandidateSet:
     poses: np.ndarray            # (N, 3) x, y, yaw
     lower_bounds: np.ndarray     # (N,) lower bound on J_man
     distances: np.ndarray        # (N,) geodesic box distance (m)
+    keys: np.ndarray             # (N, 3) lattice index (yaw offset, across, along the box): see lattice_poses
 
     def __len__(self) -> int:
         return len(self.poses)
 
 
 def lattice_poses(box: MovableBox, bounds: tuple[float, float, float, float], spacing: float,
-                  yaw_offsets: tuple[float, ...]) -> np.ndarray:
-    """(N, 3) poses on a lattice aligned with the box's frame covering ``bounds``, one per yaw offset."""
+                  yaw_offsets: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) poses on a lattice aligned with the box's frame covering ``bounds``, one per yaw offset, and
+    their (N, 3) integer lattice indices (yaw offset, across, along the box), in the order generated.
+
+    The indices are exact whatever the box pose, so they order candidates whose costs tie (a box that may
+    go left or right of a corridor at equal cost) the same way when the scene moves by a fraction of a
+    millimetre, where the poses' coordinates and costs would not."""
     x0, y0, x1, y1 = bounds
     reach = math.hypot(x1 - x0, y1 - y0)
     n = int(math.ceil(reach / spacing))
-    k = np.arange(-n, n + 1) * spacing
-    u, v = np.meshgrid(k, k)
-    u, v = u.ravel(), v.ravel()
-    keep = (u != 0) | (v != 0)
-    u, v = u[keep], v[keep]
+    k = np.arange(-n, n + 1)
+    iu, iv = np.meshgrid(k, k)
+    iu, iv = iu.ravel(), iv.ravel()
+    keep = (iu != 0) | (iv != 0)
+    iu, iv = iu[keep], iv[keep]
+    u, v = iu * spacing, iv * spacing
     c, s = math.cos(box.pose.yaw), math.sin(box.pose.yaw)
     x = box.pose.x + c * u - s * v
     y = box.pose.y + s * u + c * v
     inside = (x > x0) & (x < x1) & (y > y0) & (y < y1)
-    x, y = x[inside], y[inside]
+    x, y, iu, iv = x[inside], y[inside], iu[inside], iv[inside]
     out = [np.stack([x, y, np.full(len(x), box.pose.yaw + math.radians(d))], axis=1) for d in yaw_offsets]
+    keys = [np.stack([np.full(len(x), a), iv, iu], axis=1) for a in range(len(yaw_offsets))]
     poses = np.concatenate(out) if out else np.zeros((0, 3))
     poses[:, 2] = (poses[:, 2] + math.pi) % (2 * math.pi) - math.pi
-    return poses
+    return poses, (np.concatenate(keys) if keys else np.zeros((0, 3), dtype=np.int64)).astype(np.int64)
 
 
 def placeable(poses: np.ndarray, box: MovableBox, exact: ExactObstacles, clearance: float,
@@ -92,7 +101,7 @@ class CandidateGenerator:
                  yaw_offsets: tuple[float, ...], clearance: float, protect: Polygon | None):
         self.search = search
         self.box = box
-        self.poses = lattice_poses(box, bounds, spacing, yaw_offsets if search.can_turn else (0.0,))
+        self.poses, self.keys = lattice_poses(box, bounds, spacing, yaw_offsets if search.can_turn else (0.0,))
         self.exact = exact
         self.clearance = clearance
         self.protect = protect
@@ -112,18 +121,18 @@ class CandidateGenerator:
         """Placeable candidates whose geodesic distance lies in (previous limit, ``limit``]."""
         geo = self.search.geodesic_to(self.box.pose, limit=limit + 1e-6)
         rs = self.search.raster
-        i = np.clip(((self.poses[:, 1] - rs.bounds[1]) / rs.res).astype(np.int64), 0, rs.ny - 1)
-        j = np.clip(((self.poses[:, 0] - rs.bounds[0]) / rs.res).astype(np.int64), 0, rs.nx - 1)
+        i = np.clip(cell_index(self.poses[:, 1], rs.bounds[1], rs.res), 0, rs.ny - 1)
+        j = np.clip(cell_index(self.poses[:, 0], rs.bounds[0], rs.res), 0, rs.nx - 1)
         d = geo[i, j]
         sel = np.flatnonzero(np.isfinite(d) & (d > self.done) & (d <= limit))
         self.done = limit
         ok = placeable(self.poses[sel], self.box, self.exact, self.clearance, self.protect)
         self.unplaceable.append(self.poses[sel[~ok]])
         sel = sel[ok]
-        poses, dist = self.poses[sel], d[sel]
+        poses, dist, keys = self.poses[sel], d[sel], self.keys[sel]
         lb = self.lower_bounds(poses, dist)
         order = np.lexsort((np.arange(len(lb)), lb))
-        return CandidateSet(poses[order], lb[order], dist[order])
+        return CandidateSet(poses[order], lb[order], dist[order], keys[order])
 
     def lower_bounds(self, poses: np.ndarray, geodesic: np.ndarray) -> np.ndarray:
         s = self.search

@@ -25,6 +25,7 @@ from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.box_raster import ObstacleRaster, RectCSpace
 from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.grid import OccupancyGrid, cell_graph
+from namo_bt.planning.ties import cell_index
 from namo_bt.pushers import LCR, Pusher
 
 #: Box corners by the two faces they join (object frame signs).
@@ -258,8 +259,8 @@ class PushSearch:
 
     def _cell(self, x: float, y: float) -> tuple[int, int]:
         rs = self.raster
-        return (min(max(int((y - rs.bounds[1]) / rs.res), 0), rs.ny - 1),
-                min(max(int((x - rs.bounds[0]) / rs.res), 0), rs.nx - 1))
+        return (min(max(cell_index(y, rs.bounds[1], rs.res), 0), rs.ny - 1),
+                min(max(cell_index(x, rs.bounds[0], rs.res), 0), rs.nx - 1))
 
     def admissible_modes(self, pose: Pose2) -> list[ContactMode]:
         """Modes whose contact and pre-contact base poses are collision-free with the box at ``pose``."""
@@ -325,8 +326,8 @@ class PushSearch:
         if self._geo is not None:
             lower, penalty = self._geo_terms()
             rs = self.raster
-            i = np.minimum(np.maximum(((qs[:, 1] - rs.bounds[1]) * (1.0 / rs.res)).astype(np.int64), 0), rs.ny - 1)
-            j = np.minimum(np.maximum(((qs[:, 0] - rs.bounds[0]) * (1.0 / rs.res)).astype(np.int64), 0), rs.nx - 1)
+            i = np.clip(cell_index(qs[:, 1], rs.bounds[1], rs.res), 0, rs.ny - 1)
+            j = np.clip(cell_index(qs[:, 0], rs.bounds[0], rs.res), 0, rs.nx - 1)
             k = i * rs.nx + j
             d = np.maximum(d, lower[k]) + penalty[k]
         turn = np.abs(np.mod(goal.yaw - qs[:, 2] + math.pi, 2.0 * math.pi) - math.pi)

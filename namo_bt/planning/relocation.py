@@ -46,6 +46,7 @@ from namo_bt.planning.push_search import (
     PushSearchParams,
     compose_many,
 )
+from namo_bt.planning.ties import COST_TIE, rank_with_ties
 from namo_bt.planning.world_nav import NavContext
 from namo_bt.pushers import Pusher, pusher_capability
 from namo_bt.scene import OVERLAP_TOLERANCE, Scene
@@ -479,10 +480,12 @@ def _search_targets(pl: _Planner, protect: Polygon | None, exclude_targets: Sequ
                              clearance=pl.placement_clearance, protect=protect)
     rejected: list[RejectedCandidate] = []
     feasible: list[Relocation] = []
+    keys: list[tuple[int, ...]] = []     # the feasible ones' lattice indices
     failed: list[Pose2] = []
     tried = 0
     bounded = False
-    for lb, t in _best_first(gen, params.level_limits, world.planner.alpha, progress, obstacle_id, nav.cancel):
+    for lb, key, t in _best_first(gen, params.level_limits, world.planner.alpha, progress, obstacle_id,
+                                  nav.cancel):
         if lb >= cost_bound:
             bounded = True
             break
@@ -498,42 +501,43 @@ def _search_targets(pl: _Planner, protect: Polygon | None, exclude_targets: Sequ
             failed.append(t)
         else:
             feasible.append(out)
+            keys.append(key)
     if progress:
         progress(f"relocate {obstacle_id}: {tried} targets evaluated, {len(feasible)} feasible"
                  + (f" (best J_man {min(r.J_man for r in feasible):.2f})" if feasible else ""))
     rejected = _placement_rejections(pl, gen, params.recorded_rejections) + rejected
-    feasible.sort(key=lambda r: r.J_man)
+    feasible = rank_with_ties(feasible, [r.J_man for r in feasible], keys)
     bounded = bounded or any(r.kind == "over_cost_bound" for r in rejected)
     return RelocationResult(feasible[0] if feasible else None, rejected, tried, feasible, bounded)
 
 
 def _best_first(gen: CandidateGenerator, limits: Sequence[float], alpha: float,
                 progress: Callable[[str], None] | None, oid: str, cancel: CancelChecker | None = None
-                ) -> Iterator[tuple[float, Pose2]]:
+                ) -> Iterator[tuple[float, tuple[int, ...], Pose2]]:
     """Candidates in increasing lower bound over all levels: the next level (farther targets, whose bounds
-    are at least alpha x the previous limit) is generated only when its bounds could be the smallest."""
-    heap: list[tuple[float, int, tuple[float, float, float]]] = []
-    count = 0
+    are at least alpha x the previous limit) is generated only when its bounds could be the smallest.
+    Yields (lower bound, lattice index, target); equal bounds come in lattice-index order."""
+    heap: list[tuple[float, tuple[int, ...], tuple[float, float, float]]] = []
     pending = list(limits)
     while True:
         while pending and (not heap or heap[0][0] > alpha * gen.done):
             limit = pending.pop(0)
             check_cancel(cancel, "relocation")
             level = gen.level(limit)
-            for pose, lb in zip(level.poses.tolist(), level.lower_bounds.tolist(), strict=True):
-                heapq.heappush(heap, (lb, count, tuple(pose)))
-                count += 1
+            for pose, lb, key in zip(level.poses.tolist(), level.lower_bounds.tolist(), level.keys.tolist(),
+                                     strict=True):
+                heapq.heappush(heap, (lb, tuple(key), tuple(pose)))
             if progress:
                 progress(f"relocate {oid}: {len(level)} placeable targets within {limit:g} m")
         if not heap:
             return
-        lb, _, pose = heapq.heappop(heap)
-        yield lb, Pose2(*pose)
+        lb, key, pose = heapq.heappop(heap)
+        yield lb, key, Pose2(*pose)
 
 
 def _bound_reached(feasible: Sequence[Relocation], lower_bound: float) -> bool:
-    """True when no candidate with this J_man lower bound can beat the best feasible one."""
-    return bool(feasible) and lower_bound >= min(r.J_man for r in feasible)
+    """True when no candidate with this J_man lower bound can beat, or tie (COST_TIE), the best feasible one."""
+    return bool(feasible) and lower_bound >= min(r.J_man for r in feasible) + COST_TIE
 
 
 def _near_any(t: Pose2, poses: Sequence[Pose2], radius: float) -> bool:

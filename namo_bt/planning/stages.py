@@ -38,6 +38,7 @@ from namo_bt.planning.sequence import (
     RelocationSequence,
 )
 from namo_bt.planning.settings import PlanningSettings
+from namo_bt.planning.ties import COST_TIE, rank_with_ties
 from namo_bt.planning.world_nav import NavContext
 from namo_bt.pushers import Pusher
 from namo_bt.scene import Scene
@@ -158,7 +159,8 @@ def decide_detour_or_interact(scene: Scene, ctx: PlanningContext, *, prune: bool
     best = hyps[0].J_total if hyps[0].feasible else math.inf
     for k, ref in enumerate(refs):
         bound = hypothesis_lower_bound(scene, ref)
-        if prune and bound >= best:
+        # a hypothesis that could tie the best (within COST_TIE) is expanded: the tie is decided by index
+        if prune and bound >= best + COST_TIE:
             say(f"reference path {ref.index + 1}: not expanded (lower bound {bound:.2f} >= best J_total {best:.2f})")
             continue
         ref = refs[k] = key_blockers_of(scene, ref, ctx)
@@ -169,7 +171,7 @@ def decide_detour_or_interact(scene: Scene, ctx: PlanningContext, *, prune: bool
             continue
         seen.add(key)
         say(f"NAMO on reference path {ref.index + 1}: blockers {', '.join(ref.key_blockers)}")
-        budget = (best - bound) / pl.w_man if prune and pl.w_man > 0 else math.inf
+        budget = (best + COST_TIE - bound) / pl.w_man if prune and pl.w_man > 0 else math.inf
         outcome = relocate_blockers(scene, list(ref.key_blockers), ctx, reference=ref, budget=budget)
         hyp = namo_hypothesis(scene, ref, list(ref.key_blockers), outcome)
         if hyp.feasible and hyp.J_total is not None:
@@ -182,7 +184,8 @@ def decide_detour_or_interact(scene: Scene, ctx: PlanningContext, *, prune: bool
             h.label = f"NAMO-{chr(ord('A') + k)}" if k < 26 else f"NAMO-{k + 1}"
     hyps += namo_hyps
     feasible = [i for i, h in enumerate(hyps) if h.feasible and h.J_total is not None]
-    selected = min(feasible, key=lambda i: (hyps[i].J_total, i)) if feasible else None
+    # the cheapest, where J_total within COST_TIE is a tie won by the earlier hypothesis (no flip on noise)
+    selected = rank_with_ties(feasible, [hyps[i].J_total for i in feasible], feasible)[0] if feasible else None
     return NamoPlan(scene, hyps, selected, {}, refs, ctx.nav.queries, ctx.params.pusher.kind)
 
 
