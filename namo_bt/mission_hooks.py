@@ -110,6 +110,8 @@ class Recorder:
 
     def __call__(self, executive: Any = None) -> None:
         self.trajectory.record(self.link.last)
+        if executive is None:      # the first pose, before the tree's blackboard exists: a push context
+            return                 # still there would be an earlier mission's (missions run in one process)
         ctx = self._blackboard.get(K.PUSH_CONTEXT) if self._blackboard.exists(K.PUSH_CONTEXT) else None
         task = getattr(ctx, "task", None)
         if task is not None:

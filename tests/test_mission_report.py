@@ -89,3 +89,24 @@ def test_collisions_with_fixed_count_entries_into_walls():
     for i in range(5):
         clear.record(obs(float(i), 1.0 + 0.4 * i))
     assert clear.collisions_with_fixed(scene) == 0
+
+
+def test_switch_counter_ignores_a_push_context_left_by_an_earlier_mission_in_the_process():
+    """Missions run one after another in one process (tools/bench_mission.py): the recorder's first call,
+    before the new tree's blackboard exists, must not count the last mission's contact switches."""
+    from types import SimpleNamespace
+
+    import py_trees
+
+    from namo_bt.bt import keys as K
+    from namo_bt.mission_hooks import Recorder
+
+    py_trees.blackboard.Blackboard.set(K.PUSH_CONTEXT, SimpleNamespace(task=SimpleNamespace(switches=3)))
+    try:
+        rec = Recorder(SimpleNamespace(last=None))
+        rec()                                   # the mission's first pose: no executive yet
+        assert rec.contact_switches == 0
+        rec(executive=object())                 # a tick of this mission's tree: its context counts
+        assert rec.contact_switches == 3
+    finally:
+        py_trees.blackboard.Blackboard.clear()
