@@ -14,6 +14,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 
 import gen_scenes as gs  # noqa: E402
+from bench_plan_stability import perturbed  # noqa: E402
 from mission_helpers import TINY  # noqa: E402
 
 from namo_bt.bt.service import scene_with_world  # noqa: E402
@@ -86,13 +87,8 @@ def test_replanning_a_reconciled_world_gives_the_same_plan(source):
 # --- robust tie-breaking: the scene itself moved by a fraction of a millimetre, no reconciliation ---------
 
 def perturbed_scene(scene, seed: int):
-    """``scene`` with every box and the robot's start moved as :func:`jitter` does (tools/bench_plan_stability)."""
-    import dataclasses
-
-    rng = random.Random(seed)
-    movable = tuple(dataclasses.replace(m, pose=jitter(m.pose, rng)) for m in scene.movable)
-    robot = dataclasses.replace(scene.robot, start=jitter(scene.robot.start, rng))
-    return dataclasses.replace(scene, movable=movable, robot=robot)
+    """``scene`` with every box and the robot's start moved as tools/bench_plan_stability.py moves them."""
+    return perturbed(scene, seed)
 
 
 def choice(plan) -> tuple:
