@@ -131,3 +131,15 @@ def test_near_ties_are_ranked_by_key_not_by_noise():
     assert rank_with_ties(["south", "north"], [3.9057, 3.9051], [0, 1]) == ["south", "north"]
     assert rank_with_ties(["south", "north"], [3.9051, 3.9057], [0, 1]) == ["south", "north"]
     assert rank_with_ties(["a", "b", "c"], [2.0 + 2 * COST_TIE, 1.0, 2.0], [0, 1, 2]) == ["b", "c", "a"]
+
+
+def test_the_candidate_order_does_not_move_with_the_noise():
+    """paper-scene-2, perturbed with seed 4: the two mirror-image targets of o2 (north, south) have lower
+    bounds 1e-4 apart. Ordered by the raw float, another candidate came between them, the feasible cap was
+    reached before the south one and the plan flipped to the north; ordered at COST_TIE resolution with the
+    lattice index second, both are verified and the tie goes the same way as on the exact scene."""
+    import bench_plan_stability as bench
+
+    scene = load_scene("paper-scene-2")
+    reference = bench.choice(plan_namo(scene))
+    assert bench.same(bench.choice(plan_namo(perturbed_scene(scene, 4))), reference), reference

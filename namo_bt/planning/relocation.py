@@ -542,22 +542,24 @@ def _best_first(gen: CandidateGenerator, limits: Sequence[float], alpha: float,
                 ) -> Iterator[tuple[float, tuple[int, ...], Pose2]]:
     """Candidates in increasing lower bound over all levels: the next level (farther targets, whose bounds
     are at least alpha x the previous limit) is generated only when its bounds could be the smallest.
-    Yields (lower bound, lattice index, target); equal bounds come in lattice-index order."""
-    heap: list[tuple[float, tuple[int, ...], tuple[float, float, float]]] = []
+    Yields (lower bound, lattice index, target). Bounds are ordered at COST_TIE resolution, equal ones in
+    lattice-index order: sub-millimetre noise must not reorder the candidates (a cap on the evaluations
+    or the feasible ones collected then keeps the same set)."""
+    heap: list[tuple[int, tuple[int, ...], float, tuple[float, float, float]]] = []
     pending = list(limits)
     while True:
-        while pending and (not heap or heap[0][0] > alpha * gen.done):
+        while pending and (not heap or heap[0][2] > alpha * gen.done):
             limit = pending.pop(0)
             check_cancel(cancel, "relocation")
             level = gen.level(limit)
             for pose, lb, key in zip(level.poses.tolist(), level.lower_bounds.tolist(), level.keys.tolist(),
                                      strict=True):
-                heapq.heappush(heap, (lb, tuple(key), tuple(pose)))
+                heapq.heappush(heap, (round(lb / COST_TIE), tuple(key), lb, tuple(pose)))
             if progress:
                 progress(f"relocate {oid}: {len(level)} placeable targets within {limit:g} m")
         if not heap:
             return
-        lb, key, pose = heapq.heappop(heap)
+        _, key, lb, pose = heapq.heappop(heap)
         yield lb, key, Pose2(*pose)
 
 
