@@ -140,12 +140,7 @@ class NamoConfig:
         out: dict[str, Any] = {}
         for sec in SECTIONS:
             base = scene.planner if sec.key == "planner" and scene is not None else None
-            value = _plain(self.section(sec.key, base), sec.fixed)
-            head, _, tail = sec.key.partition(".")
-            if tail:
-                out.setdefault(head, {})[tail] = value
-            else:
-                out[head] = value
+            _nest(out, sec.key, _plain(self.section(sec.key, base), sec.fixed))
         return out
 
 
@@ -180,12 +175,17 @@ def _namespace_tree() -> dict[str, Any]:
     """Top-level keys -> Section, or a dict of sub-keys -> Section (``search``)."""
     tree: dict[str, Any] = {}
     for sec in SECTIONS:
-        head, _, tail = sec.key.partition(".")
-        if tail:
-            tree.setdefault(head, {})[tail] = sec
-        else:
-            tree[head] = sec
+        _nest(tree, sec.key, sec)
     return tree
+
+
+def _nest(out: dict[str, Any], key: str, value: Any) -> None:
+    """``out[key] = value``, a dotted key ("search.fine") one level down (``out["search"]["fine"]``)."""
+    head, _, tail = key.partition(".")
+    if tail:
+        out.setdefault(head, {})[tail] = value
+    else:
+        out[head] = value
 
 
 def _walk(data: Any, tree: dict[str, Any], prefix: str, source: str, out: dict[str, dict[str, Any]]) -> None:
