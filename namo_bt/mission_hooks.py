@@ -13,7 +13,8 @@ import py_trees
 from py_trees.common import Status
 
 from namo_bt.bt import keys as K
-from namo_bt.bt.failure import FailureVisitor
+from namo_bt.bt.failure import FailureVisitor, LeafError
+from namo_bt.bt.registry import ACTION
 from namo_bt.world_source import Trajectory
 
 
@@ -98,13 +99,16 @@ class ProgressLine:
 
 class Recorder:
     """Executive hook: the trajectory and the contact switches of the skills' pushing contexts; its
-    :meth:`visitor` collects the skill leaves' failure reasons in the tick (``skill_failures``)."""
+    :meth:`visitor` collects every action leaf's error, read from its error ports, in the tick (``errors``;
+    the skill leaves' ones also as ``"<leaf>: <reason>"`` in ``skill_failures``)."""
 
     def __init__(self, link: Any):
         self.link = link
         self.trajectory = Trajectory()
         self._switches: dict[int, int] = {}
         self.skill_failures: list[str] = []
+        self.errors: list[LeafError] = []
+        self._skills: set[str] = set()
         self._blackboard = py_trees.blackboard.Client(name="Recorder")
         self._blackboard.register_key(K.PUSH_CONTEXT, access=py_trees.common.Access.READ)
 
@@ -118,10 +122,17 @@ class Recorder:
             self._switches[id(task)] = max(self._switches.get(id(task), 0), int(getattr(task, "switches", 0)))
 
     def visitor(self, tree: Any) -> FailureVisitor:
-        """A py_trees visitor keeping ``"<leaf>: <reason>"`` of every skill leaf that fails (it runs as the
-        leaf's tick yields, so it sees the FAILURE before the replan guard resets the branch)."""
-        skills = [info.behaviour for info in tree.nodes if info.category == "skill"]
-        return FailureVisitor(skills, on_failure=self.skill_failures.append)
+        """A py_trees visitor keeping the error of every action leaf that fails (it runs as the leaf's tick
+        yields, so it sees the FAILURE before the replan guard resets the branch)."""
+        leaves = [info for info in tree.nodes   # skills, and the planning actions (not the strategy checks)
+                  if info.category == "skill" or (info.category == "decision" and info.kind == ACTION)]
+        self._skills = {info.behaviour.name for info in leaves if info.category == "skill"}
+        return FailureVisitor([info.behaviour for info in leaves], on_failure=self._failed)
+
+    def _failed(self, error: LeafError) -> None:
+        self.errors.append(error)
+        if error.node in self._skills:
+            self.skill_failures.append(str(error))
 
     @property
     def contact_switches(self) -> int:

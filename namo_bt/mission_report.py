@@ -50,6 +50,7 @@ class RunFacts:
     input_error: str = ""
     trajectory: Trajectory = field(default_factory=Trajectory)
     skill_failures: list[str] = field(default_factory=list)
+    errors: list[Any] = field(default_factory=list)      # namo_bt.bt.failure.LeafError, in order
     contact_switches: int = 0
     plans: list[Any] = field(default_factory=list)
     executing: Any = None                         # the hypothesis on the blackboard at the end
@@ -77,6 +78,7 @@ def facts_of(mission: Any, outcome: Any, error: str, wall: float) -> RunFacts:
         stop=mission._stop_kind, input_error=mission._input_error,
         trajectory=rec.trajectory if rec is not None else Trajectory(),
         skill_failures=list(rec.skill_failures) if rec is not None else [],
+        errors=list(rec.errors) if rec is not None else [],
         contact_switches=rec.contact_switches if rec is not None else 0,
         plans=list(getattr(mission.planning, "plans", []) or []),
         executing=value(K.HYPOTHESIS), replans=int(value(K.REPLANS) or 0),
@@ -113,6 +115,12 @@ def outcome_status(facts: RunFacts) -> tuple[str, str]:
         if failures[0] != failures[-1]:
             reason = f"{reason}; first execution failure: {failures[0]}"
     return status, reason
+
+
+def error_code_of(status: str, errors: list[Any]) -> str:
+    """The mission's error code, as Nav2's navigator reports one: on FAILURE the code of the last leaf that
+    failed (read from its error ports), else ``NONE``."""
+    return errors[-1].code.name if status == "FAILURE" and errors else "NONE"
 
 
 def settings_of(facts: RunFacts) -> dict[str, Any]:
@@ -152,7 +160,8 @@ def build_report(facts: RunFacts) -> MissionReport:
         collisions_with_fixed=traj.collisions_with_fixed(scene), plans=len(facts.plans),
         ticks=outcome.ticks if outcome is not None else 0,
         faults=[str(f) for f in (outcome.faults if outcome is not None else [])],
-        execution_failures=list(facts.skill_failures), robot_stopped=facts.robot_stopped,
+        execution_failures=list(facts.skill_failures), errors=[e.to_json() for e in facts.errors],
+        error_code=error_code_of(status, facts.errors), robot_stopped=facts.robot_stopped,
         settings=settings_of(facts), config=_config(facts).effective(scene),
         substitutions=list(facts.substitutions),
         input_error=bool(facts.input_error))

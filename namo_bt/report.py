@@ -88,6 +88,8 @@ class MissionReport:
     ticks: int = 0
     faults: list[str] = field(default_factory=list)
     execution_failures: list[str] = field(default_factory=list)   # skill leaf failures, in order
+    errors: list[dict[str, Any]] = field(default_factory=list)    # every failed action leaf's error ports
+    error_code: str = "NONE"                      # the last failed leaf's ErrorCode name on FAILURE
     robot_stopped: bool | None = None             # zero track speed confirmed by the backend at the end
     settings: dict[str, Any] = field(default_factory=dict)
     config: dict[str, Any] = field(default_factory=dict)    # the effective tunables (namo_bt.config)
@@ -142,6 +144,8 @@ class MissionReport:
             "ticks": self.ticks,
             "faults": list(self.faults),
             "execution_failures": list(self.execution_failures),
+            "error_code": self.error_code,
+            "errors": [dict(e) for e in self.errors],
             "robot_stopped": self.robot_stopped,
             "settings": dict(self.settings),
             "config": dict(self.config),

@@ -117,3 +117,18 @@ def test_an_unknown_hypothesis_is_bad_input_naming_the_valid_ones(tmp_path: Path
     assert report.exit_code == 2 and report.status == "ERROR"
     assert report.reason == ("--hypothesis NAMO-Z: the plan of mission-tiny has no such hypothesis "
                              "(its hypotheses: navigation-only, NAMO)")
+
+
+def test_the_report_reads_each_failure_from_the_error_ports(tmp_path: Path):
+    report, _ = dry_run(tmp_path, swaps=["Retreat=failure"], tree="plan_then_execute")
+    assert report.status == "FAILURE" and report.error_code == "FAILED"
+    last = report.errors[-1]
+    assert last["node"] == "Retreat" and last["error_code"] == "FAILED" and last["from_ports"] is True
+    assert report.execution_failures[-1] == f"Retreat: {last['error_msg']}"
+    data = json.loads((tmp_path / "run" / "report.json").read_text())
+    assert data["error_code"] == "FAILED" and data["errors"] == report.errors
+
+
+def test_a_successful_run_reports_no_error_code(tmp_path: Path):
+    report, _ = dry_run(tmp_path)
+    assert report.success and report.error_code == "NONE" and report.errors == []

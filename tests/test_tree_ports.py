@@ -6,6 +6,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import py_trees
+import pytest
 from namo_bt.skills.scripted import LeafScript, RecordingRobot
 from py_trees.common import Status
 from tree_helpers import ALL_SKILLS_SCRIPTED
@@ -147,3 +148,16 @@ def test_the_pushing_context_is_a_port_of_the_relocation_skills():
     for name in ("Approach", "MakeContact", "SwitchContact", "Push", "Retreat"):
         (info,) = tree.find(name)
         assert info.behaviour.ports.key("context") == "push_context", name
+
+
+@pytest.mark.parametrize("tree_name", ["mission", "plan_then_execute", "two_attempts"])
+def test_every_action_leaf_of_a_shipped_tree_binds_its_error_ports(tree_name):
+    """Nav2 style: one key pair per stage, so the report and a user's own nodes can read why a stage failed."""
+    tree = load_tree(tree_name, default_registry())
+    actions = [n for n in tree.nodes if n.kind == "Action"]
+    assert actions
+    for node in actions:
+        ports = node.behaviour.ports
+        assert ports.bound("error_code") and ports.bound("error_msg"), node.path
+        stage = ports.key("error_msg").removesuffix("_error_msg")
+        assert ports.key("error_code") == f"{stage}_error_code", node.path

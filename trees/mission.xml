@@ -9,7 +9,8 @@
   <BehaviorTree ID="MainTree">
     <RateLimitedReplan name="ReplanGuard" max_replans="3" min_interval_ms="200" replans="{replans}">
       <Sequence name="PlanAndExecute">
-        <ObserveWorld name="ObserveWorld" world="{world}"/>
+        <ObserveWorld name="ObserveWorld" world="{world}"
+                      error_code="{observe_error_code}" error_msg="{observe_error_msg}"/>
         <SubTree ID="Plan" _autoremap="true"/>
         <SubTree ID="Execute" _autoremap="true"/>
       </Sequence>
@@ -19,20 +20,23 @@
   <BehaviorTree ID="Plan">
     <Sequence name="Plan">
       <DecideDetourOrInteract name="DecideDetourOrInteract" scene="{scene}" world="{world}" plan="{plan}"
-                              strategy="{strategy}" hypothesis="{hypothesis}" route="{route}"/>
+                              strategy="{strategy}" hypothesis="{hypothesis}" route="{route}"
+                              error_code="{plan_error_code}" error_msg="{plan_error_msg}"/>
       <Fallback name="DetourOrRelocate">
         <IsStrategy name="IsNavigationOnly" strategy="{strategy}" expected="navigation-only"/>
         <Sequence name="Interact">
           <InferBlockers name="InferBlockers" scene="{scene}" world="{world}" plan="{plan}" blockers="{blockers}"
-                         reference="{reference}"/>
+                         reference="{reference}" error_code="{plan_error_code}" error_msg="{plan_error_msg}"/>
           <Fallback name="RelocationPlanning">
             <PlanRelocation name="PlanRelocation" scene="{scene}" world="{world}" blockers="{blockers}"
                             reference="{reference}" relocations="{relocations}" route="{route}" hypothesis="{hypothesis}"
-                            failure="{relocation_failure}"/>
+                            failure="{relocation_failure}"
+                            error_code="{plan_error_code}" error_msg="{plan_error_msg}"/>
             <ExpandDependenciesLLM name="LLMDependencyExpansion" scene="{scene}" world="{world}"
                                    blockers="{blockers}" failure="{relocation_failure}"
                                    relocations="{relocations}" route="{route}" hypothesis="{hypothesis}"
-                                   llm_calls="{llm_calls}"/>
+                                   llm_calls="{llm_calls}"
+                                   error_code="{plan_error_code}" error_msg="{plan_error_msg}"/>
           </Fallback>
         </Sequence>
       </Fallback>
@@ -46,13 +50,15 @@
                        contact_mode="{contact_mode}" deviation="{last_deviation}"/>
       <IfThenElse name="DetourOrInteract">
         <IsStrategy name="ExecuteNavigationOnly" strategy="{strategy}" expected="navigation-only"/>
-        <Navigate name="NavigateDetour" route="{route}" goal="{goal}"/>
+        <Navigate name="NavigateDetour" route="{route}" goal="{goal}"
+                  error_code="{navigate_error_code}" error_msg="{navigate_error_msg}"/>
         <Sequence name="RelocateThenNavigate">
           <ForEachRelocation name="ForEachRelocation" relocations="{relocations}" relocation="{relocation}"
                              index="{relocation_index}">
             <SubTree ID="Relocate" _autoremap="true"/>
           </ForEachRelocation>
-          <Navigate name="NavigateToGoal" route="{route}" goal="{goal}"/>
+          <Navigate name="NavigateToGoal" route="{route}" goal="{goal}"
+                    error_code="{navigate_error_code}" error_msg="{navigate_error_msg}"/>
         </Sequence>
       </IfThenElse>
     </ReactiveSequence>
@@ -65,11 +71,12 @@
     <Sequence name="Relocate">
       <Timeout name="ApproachTimeout" msec="120000">
         <Approach name="Approach" relocation="{relocation}" context="{push_context}"
-                  position_tolerance_m="0.05"/>
+                  position_tolerance_m="0.05" error_code="{push_error_code}" error_msg="{push_error_msg}"/>
       </Timeout>
       <RetryUntilSuccessful name="ContactRetry" num_attempts="2">
         <MakeContact name="MakeContact" relocation="{relocation}" context="{push_context}"
-                     contact_mode="{contact_mode}"/>
+                     contact_mode="{contact_mode}"
+                     error_code="{push_error_code}" error_msg="{push_error_msg}"/>
       </RetryUntilSuccessful>
       <ForEachSegment name="ForEachSegment" relocation="{relocation}" segment="{segment}" index="{segment_index}">
         <Sequence name="PushSegment">
@@ -77,17 +84,19 @@
             <IsOnSegmentFace name="OnSegmentFace" segment="{segment}" contact_mode="{contact_mode}"/>
             <Timeout name="SwitchTimeout" msec="120000">
               <SwitchContact name="SwitchContact" relocation="{relocation}" context="{push_context}" segment="{segment}"
-                             contact_mode="{contact_mode}"/>
+                             contact_mode="{contact_mode}"
+                             error_code="{push_error_code}" error_msg="{push_error_msg}"/>
             </Timeout>
           </Fallback>
           <Timeout name="PushTimeout" msec="600000">
             <PushWithSwitching name="Push" relocation="{relocation}" context="{push_context}" segment="{segment}"
-                               contact_mode="{contact_mode}" position_tolerance_m="0.05" yaw_tolerance_deg="5"/>
+                               contact_mode="{contact_mode}" position_tolerance_m="0.05" yaw_tolerance_deg="5"
+                               error_code="{push_error_code}" error_msg="{push_error_msg}"/>
           </Timeout>
         </Sequence>
       </ForEachSegment>
       <Retreat name="Retreat" relocation="{relocation}" context="{push_context}" distance_m="0.4"
-               contact_mode="{contact_mode}"/>
+               contact_mode="{contact_mode}" error_code="{push_error_code}" error_msg="{push_error_msg}"/>
     </Sequence>
   </BehaviorTree>
 

@@ -11,7 +11,8 @@
 
   <BehaviorTree ID="PlanThenExecute">
     <Sequence name="PlanOnceThenExecute">
-      <ObserveWorld name="ObserveWorld" world="{world}"/>
+      <ObserveWorld name="ObserveWorld" world="{world}"
+                    error_code="{observe_error_code}" error_msg="{observe_error_msg}"/>
       <SubTree ID="Plan" _autoremap="true"/>
       <SubTree ID="Execute" _autoremap="true"/>
     </Sequence>

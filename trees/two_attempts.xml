@@ -19,7 +19,8 @@
 
   <BehaviorTree ID="Attempt">
     <Sequence name="Attempt">
-      <ObserveWorld name="ObserveWorld" world="{world}"/>
+      <ObserveWorld name="ObserveWorld" world="{world}"
+                    error_code="{observe_error_code}" error_msg="{observe_error_msg}"/>
       <SubTree ID="Plan" _autoremap="true"/>
       <SubTree ID="Execute" deviation_m="{deviation_m}" _autoremap="true"/>
     </Sequence>

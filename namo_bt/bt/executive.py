@@ -24,6 +24,7 @@ from typing import Any
 import py_trees
 from py_trees.common import Status
 
+from namo_bt.bt.failure import failure_reason
 from namo_bt.bt.loader import LoadedTree
 from namo_bt.bt.ports import reregister_client
 from namo_bt.bt.safety import Fault, SetupFailed
@@ -178,11 +179,12 @@ class Executive:
             return Outcome("PREEMPTED", self.ticks, "interrupted", list(self.faults))
 
     def _failure_reason(self) -> str:
-        """The deepest failed node's feedback, or the root's."""
+        """The deepest failed node's reason (its ``error_msg`` port where bound, else its feedback), or the
+        root's feedback."""
         for info in reversed(self.tree.nodes):
             b = info.behaviour
             if b.status == Status.FAILURE and b.feedback_message:
-                return f"{info.path}: {b.feedback_message}"
+                return f"{info.path}: {failure_reason(b)}"
         return self.root.feedback_message or "mission failed"
 
     def shutdown(self) -> None:
@@ -199,3 +201,4 @@ class Executive:
 
     def __exit__(self, *exc: object) -> None:
         self.shutdown()
+

@@ -4,13 +4,17 @@ Every action leaf type declares both ports (:data:`ERROR_PORTS`), unbound unless
 (``error_msg="{push_error}"``), like BT.CPP output ports. A leaf that fails sets its ``feedback_message``
 (the reason) and, where it knows better than :attr:`ErrorCode.FAILED`, its ``error_code`` attribute; the
 safety guard of the loaded tree (:mod:`namo_bt.bt.safety`) writes both ports when the leaf's tick ends in
-FAILURE and clears them (``NONE``, "") when it succeeds. The run report reads the reasons with a
-py_trees visitor (:class:`FailureVisitor`) during the tick, before a replan guard resets the branch.
+FAILURE and clears them (``NONE``, "") when it succeeds. The run report reads the failures with a
+py_trees visitor (:class:`FailureVisitor`) during the tick, before a replan guard resets the branch: a
+:class:`LeafError` per failed leaf, taken from its bound ``error_code``/``error_msg`` ports (the shipped
+trees bind them, Nav2 style, to one key pair per stage: ``{plan_error_code}``, ``{push_error_msg}``, ...)
+and from the leaf itself where a tree leaves them unbound.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
@@ -51,10 +55,54 @@ def write_error_ports(behaviour: py_trees.behaviour.Behaviour, ports: PortBindin
         ports.set_if_bound("error_msg", "")
 
 
+@dataclass(frozen=True)
+class LeafError:
+    """One leaf's failure as its error ports say it (``ports``: read from bound ports, else from the leaf)."""
+
+    node: str
+    code: ErrorCode
+    message: str
+    ports: bool = False
+
+    def __str__(self) -> str:
+        return f"{self.node}: {self.message}"
+
+    def to_json(self) -> dict[str, Any]:
+        return {"node": self.node, "error_code": self.code.name, "error_msg": self.message,
+                "from_ports": self.ports}
+
+
+def _code(value: Any) -> ErrorCode:
+    try:
+        return ErrorCode(int(value))
+    except (TypeError, ValueError):
+        return ErrorCode.FAILED
+
+
+def _binding(behaviour: py_trees.behaviour.Behaviour) -> PortBinding | None:
+    """The leaf's port binding: the one its guard writes the error ports with, else its own ``ports``."""
+    state = getattr(behaviour, "guard_state", None)
+    ports = getattr(state, "ports", None) or getattr(behaviour, "ports", None)
+    return ports if isinstance(ports, PortBinding) else None
+
+
+def leaf_error(behaviour: py_trees.behaviour.Behaviour) -> LeafError:
+    """A failed leaf's error: its ``error_code``/``error_msg`` ports when bound and written, else the code and
+    feedback message the leaf holds."""
+    ports = _binding(behaviour)
+    bound = ports is not None and ports.bound("error_msg") and ports.bound("error_code")
+    msg = ports.get("error_msg", "") if bound else ""
+    code = ports.get("error_code", None) if bound else None
+    if bound and msg and code:
+        return LeafError(behaviour.name, _code(code), str(msg), True)
+    own = getattr(behaviour, "error_code", ErrorCode.FAILED) or ErrorCode.FAILED
+    return LeafError(behaviour.name, _code(own), behaviour.feedback_message or "failed")
+
+
 def failure_reason(behaviour: py_trees.behaviour.Behaviour) -> str:
     """A failed leaf's reason: its ``error_msg`` port when bound and written, else its feedback message."""
-    ports = getattr(behaviour, "ports", None)
-    if isinstance(ports, PortBinding) and ports.bound("error_msg"):
+    ports = _binding(behaviour)
+    if ports is not None and ports.bound("error_msg"):
         msg = ports.get("error_msg", "")
         if msg:
             return str(msg)
@@ -62,23 +110,28 @@ def failure_reason(behaviour: py_trees.behaviour.Behaviour) -> str:
 
 
 class FailureVisitor(py_trees.visitors.VisitorBase):
-    """Collects ``"<name>: <reason>"`` of every watched leaf seen FAILED during a tick.
+    """Collects the :class:`LeafError` of every watched leaf seen FAILED during a tick.
 
     A visitor runs on each node right after its tick yields it (py_trees ``BehaviourTree.tick``), so it
     sees a leaf's FAILURE even when a parent (the replan guard) resets the branch later in the same tick.
-    ``watch`` selects the leaves (e.g. the skills); ``on_failure`` also receives each reason.
+    ``watch`` selects the leaves (e.g. every action leaf); ``on_failure`` also receives each error.
+    ``failures`` keeps them as ``"<name>: <reason>"`` strings.
     """
 
     def __init__(self, watch: Iterable[py_trees.behaviour.Behaviour],
-                 on_failure: Callable[[str], Any] | None = None):
+                 on_failure: Callable[[LeafError], Any] | None = None):
         super().__init__(full=False)
         self.watched = {id(b) for b in watch}
-        self.failures: list[str] = []
+        self.errors: list[LeafError] = []
         self.on_failure = on_failure
+
+    @property
+    def failures(self) -> list[str]:
+        return [str(e) for e in self.errors]
 
     def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
         if id(behaviour) in self.watched and behaviour.status == Status.FAILURE:
-            reason = f"{behaviour.name}: {failure_reason(behaviour)}"
-            self.failures.append(reason)
+            error = leaf_error(behaviour)
+            self.errors.append(error)
             if self.on_failure is not None:
-                self.on_failure(reason)
+                self.on_failure(error)

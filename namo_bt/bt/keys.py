@@ -41,6 +41,9 @@ LLM_CALLS = "llm_calls"
 LAST_ERROR = "last_error"
 LAST_DEVIATION = "last_deviation"
 PUSH_CONTEXT = "push_context"
+#: the error ports of each stage of the shipped trees (Nav2 style: one ``*_error_code``/``*_error_msg`` pair)
+ERROR_STAGES = {"observe": "ObserveWorld", "plan": "the planning leaves", "navigate": "Navigate",
+                "push": "the relocation skills (Approach, MakeContact, SwitchContact, Push, Retreat)"}
 
 KEYS: dict[str, KeySpec] = {
     k.name: k
@@ -71,6 +74,11 @@ KEYS: dict[str, KeySpec] = {
                                              "(controller, contact mode, switch count, switch handover)"),
     )
 }
+for _stage, _who in ERROR_STAGES.items():
+    KEYS[f"{_stage}_error_code"] = KeySpec(f"{_stage}_error_code", "int",
+                                           f"error_code of {_who} (namo_bt.bt.failure.ErrorCode; 0: none)")
+    KEYS[f"{_stage}_error_msg"] = KeySpec(f"{_stage}_error_msg", "str", f"error_msg of {_who} ('' on success)")
+del _stage, _who
 
 
 def describe_keys() -> str:
