@@ -143,3 +143,34 @@ def test_the_candidate_order_does_not_move_with_the_noise():
     scene = load_scene("paper-scene-2")
     reference = bench.choice(plan_namo(scene))
     assert bench.same(bench.choice(plan_namo(perturbed_scene(scene, 4))), reference), reference
+
+
+def test_a_box_slides_along_the_wall_it_stands_against_whatever_its_reported_yaw():
+    """against_wall scenes: a box 2 mm from a wall, reported 0.05 deg off it. Stretched along its own axis
+    the box runs into the wall ten metres on, and the 2 mm it keeps sliding along the wall dropped out of
+    the measure (the clearance became that of the next obstacle, 2 cm): every target along the wall became
+    unplaceable. The slide is measured along the wall's edge now."""
+    from shapely.geometry import box as rect
+
+    from namo_bt.planning.slide_clearance import slide_clearance
+
+    wall = rect(0.0, 5.0, 20.0, 5.4)                     # box top at y = 5.0 - 0.002
+    jamb = rect(8.0, 0.0, 8.4, 4.0)                       # 2 cm beside the box's right face
+    for yaw_deg in (0.0, 0.05, -0.05):
+        pose = Pose2(7.38 - 0.35, 5.0 - 0.002 - 0.35, math.radians(yaw_deg))
+        clearance = slide_clearance(pose, (0.7, 0.7), [wall, jamb], (0.0, 0.0, 20.0, 10.0), 0.05)
+        assert clearance == pytest.approx(0.002, abs=5e-4), yaw_deg
+
+
+def test_a_box_at_the_edge_of_a_route_corridor_is_outside_it():
+    """paper-scene-5: o2's target just north of the hallway touches the route corridor's edge; turned by
+    0.01 deg it overlapped it by 1e-5 m^2 and was rejected as still in the corridor. A box is in a corridor
+    only when it reaches deeper than a route may graze its margin (2 mm)."""
+    from shapely.geometry import box as rect
+
+    from namo_bt.planning.blockers import in_corridor
+
+    corridor = rect(0.0, 4.6, 10.0, 5.4)
+    assert not in_corridor(rect(4.65, 5.399, 5.35, 6.1), corridor)                 # 1 mm in
+    assert not in_corridor(rect(4.65, 5.4, 5.35, 6.1).buffer(0.0), corridor)      # touching
+    assert in_corridor(rect(4.65, 5.39, 5.35, 6.1), corridor)                     # 1 cm in

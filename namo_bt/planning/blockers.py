@@ -20,6 +20,7 @@ from shapely.ops import unary_union
 from namo_bt.geometry import Pose2, footprint_polygon
 from namo_bt.planning.box_raster import densify, path_length
 from namo_bt.planning.cancel import CancelChecker, check_cancel
+from namo_bt.planning.exact import MARGIN_TOUCH
 from namo_bt.planning.ties import rank_with_ties
 from namo_bt.planning.world_nav import NavContext
 from namo_bt.scene import OVERLAP_TOLERANCE, Scene
@@ -64,9 +65,20 @@ def sweep_corridor(path: Sequence[Pose2], footprint: tuple[float, float], margin
     return unary_union(parts)
 
 
+def in_corridor(region: Polygon, corridor: Polygon) -> bool:
+    """Whether a box's ``region`` reaches into a route ``corridor`` (the footprint grown by the margin, swept
+    along the route) deeper than the route may graze its margin (:data:`~namo_bt.planning.exact.MARGIN_TOUCH`,
+    as a footprint keeps its margin): a box placed right at the corridor's edge, or reported 0.05 deg off
+    it, is outside."""
+    if region.is_empty or corridor.is_empty or not region.intersects(corridor):
+        return False
+    core = region.buffer(-MARGIN_TOUCH, join_style="mitre")
+    return core.intersection(corridor).area > OVERLAP_TOLERANCE
+
+
 def initial_blockers(world: Scene, corridor: Polygon, path: Sequence[Pose2] | None = None) -> list[str]:
     """Eq. 4: movables whose region intersects the corridor, ordered by where the path first meets them."""
-    hits = [m for m in world.movable if m.polygon.intersection(corridor).area > OVERLAP_TOLERANCE]
+    hits = [m for m in world.movable if in_corridor(m.polygon, corridor)]
     if path is None:
         return [m.id for m in hits]
     return [m.id for m in sorted(hits, key=lambda m: first_contact_index(world, m.id, path))]

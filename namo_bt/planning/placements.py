@@ -29,7 +29,7 @@ from shapely.geometry import Polygon
 
 from namo_bt.geometry import Pose2
 from namo_bt.planning.cancel import CancelChecker, check_cancel
-from namo_bt.planning.exact import ExactObstacles, rectangle_corners
+from namo_bt.planning.exact import MARGIN_TOUCH, ExactObstacles, rectangle_corners, touch_for
 from namo_bt.planning.push_search import PushSearch, compose_many
 from namo_bt.planning.ties import cell_index
 from namo_bt.scene import OVERLAP_TOLERANCE, MovableBox
@@ -82,12 +82,19 @@ def lattice_poses(box: MovableBox, bounds: tuple[float, float, float, float], sp
 
 def placeable(poses: np.ndarray, box: MovableBox, exact: ExactObstacles, clearance: float,
               protect: Polygon | None) -> np.ndarray:
-    """(N,) bool: inside the bounds, ``clearance`` away from every obstacle and outside ``protect``."""
+    """(N,) bool: inside the bounds, ``clearance`` away from every obstacle and outside ``protect``.
+
+    The clearance is kept as a footprint keeps its margin (:func:`~namo_bt.planning.exact.touch_for`): up to
+    2 mm of it may be missing. A box slid along the wall it stands against keeps the clearance it has now
+    (the placement clearance is then exactly that); a target on that line must not become unplaceable
+    because the box's start was reported 0.05 deg off, turning the slid box 0.6 mm towards the wall.
+    """
     hl, hw = box.size[0] / 2.0, box.size[1] / 2.0
-    ok = exact.rects_free(poses, hl + clearance, hw + clearance)
+    ok = exact.rects_free(poses, hl + clearance, hw + clearance, touch_for(clearance))
     if protect is not None and not protect.is_empty and ok.any():
         idx = np.flatnonzero(ok)
-        rects = shapely.polygons(rectangle_corners(poses[idx], hl, hw))
+        # the box's core (less MARGIN_TOUCH), as blockers.in_corridor tests one box
+        rects = shapely.polygons(rectangle_corners(poses[idx], hl - MARGIN_TOUCH, hw - MARGIN_TOUCH))
         shapely.prepare(protect)
         hit = shapely.intersects(protect, rects)
         if hit.any():

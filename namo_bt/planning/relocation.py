@@ -30,13 +30,14 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from shapely.geometry import LineString, Polygon
+from shapely.geometry import Polygon
 
 from namo_bt.contact import ContactMode, inward_normal, select_face
 from namo_bt.geometry import Pose2, footprint_polygon, wrap_angle
-from namo_bt.planning.blockers import sweep_corridor
+from namo_bt.planning.blockers import in_corridor, sweep_corridor
 from namo_bt.planning.box_raster import ObstacleRaster, path_length
 from namo_bt.planning.cancel import CancelChecker, check_cancel
+from namo_bt.planning.exact import touch_for
 from namo_bt.planning.grid import OccupancyGrid
 from namo_bt.planning.placements import CandidateGenerator
 from namo_bt.planning.push_search import (
@@ -46,6 +47,7 @@ from namo_bt.planning.push_search import (
     PushSearchParams,
     compose_many,
 )
+from namo_bt.planning.slide_clearance import slide_clearance
 from namo_bt.planning.ties import COST_TIE, rank_with_ties
 from namo_bt.planning.world_nav import NavContext
 from namo_bt.pushers import Pusher, pusher_capability
@@ -207,27 +209,10 @@ class _Planner:
         self.cost_bound = math.inf
 
     def current_clearance(self, polys: Sequence[Polygon]) -> float:
-        """The clearance (m) the box keeps now and may keep when it slides along what it stands against.
-
-        For each obstacle (or side of the map) nearer than the placement clearance: also the gap between
-        it and the box stretched along one of its axes (a slide that way passes it; a stretch that runs
-        into it is no slide past it): a box in a doorway 2 mm below the wall line, 2 cm from the jamb's
-        corner, has 2 mm to the wall it slides under. 0 when touching.
-        """
-        poly = self.box.polygon
-        x0, y0, x1, y1 = self.world.bounds
-        edges = [LineString(e) for e in (((x0, y0), (x1, y0)), ((x1, y0), (x1, y1)), ((x1, y1), (x0, y1)),
-                                         ((x0, y1), (x0, y0)))]
-        others = [*polys, *edges]      # the map's sides one by one: a box stands against one of them
-        gaps = [poly.distance(p) for p in others]
-        near = [p for p, g in zip(others, gaps, strict=True) if g < self.params.placement_clearance]
-        if near:
-            pose, (length, width) = self.box.pose, self.box.size[:2]
-            reach = 2.0 * max(x1 - x0, y1 - y0)
-            strips = (footprint_polygon(pose, (length + reach, width), 0.0),
-                      footprint_polygon(pose, (length, width + reach), 0.0))
-            gaps += [min((s.distance(p) for s in strips if not s.intersects(p)), default=1.0) for p in near]
-        return max(0.0, min(gaps, default=1.0) - 1e-6)
+        """The clearance (m) the box keeps now and may keep when it slides along what it stands against
+        (:func:`~namo_bt.planning.slide_clearance.slide_clearance`); 0 when touching."""
+        return slide_clearance(self.box.pose, self.box.size[:2], polys, self.world.bounds,
+                               self.params.placement_clearance)
 
     def separation_culprits(self) -> tuple[str, ...]:
         """Movables that cut the robot off from the box's usable faces: each one whose removal alone
@@ -272,13 +257,14 @@ class _Planner:
         poly = self.box.polygon_at(target)
         if not self.bounds_poly.contains(poly):
             return RejectedCandidate(target, "out_of_bounds", (), "box would leave the map")
-        grown = poly.buffer(self.placement_clearance, join_style="mitre")
+        # the clearance is kept up to touch_for(clearance), as placements.placeable keeps it
+        grown = poly.buffer(self.placement_clearance - touch_for(self.placement_clearance), join_style="mitre")
         fixed = self.fixed_hit(grown)
         mov = self.movables_hit(grown)
         if fixed or mov:
             return RejectedCandidate(target, "placement_occupied", mov + fixed,
                                      f"target overlaps {', '.join(mov + fixed)}")
-        if self.protect is not None and poly.intersection(self.protect).area > OVERLAP_TOLERANCE:
+        if self.protect is not None and in_corridor(poly, self.protect):
             return RejectedCandidate(target, "in_route_corridor", (), "target still blocks the route corridor")
         return None
 
@@ -357,7 +343,7 @@ class _Planner:
             if not self.bounds_poly.contains(poly) or self.fixed_hit(poly) or self.movables_hit(poly):
                 return RejectedCandidate(target, "push_path_blocked", self.movables_hit(poly) + self.fixed_hit(poly),
                                          "object path collides")
-        if self.protect is not None and self.box.polygon_at(final).intersection(self.protect).area > OVERLAP_TOLERANCE:
+        if self.protect is not None and in_corridor(self.box.polygon_at(final), self.protect):
             return RejectedCandidate(target, "in_route_corridor", (), "reached pose still blocks the route corridor")
         segs = segments_of(plan.modes)
         size = self.box.size
@@ -415,8 +401,7 @@ class _Planner:
         if not res.ok:
             return (self.oid,)
         corridor = sweep_corridor(res.path, self.world.robot.footprint, self.world.planner.safety_margin)
-        hit = tuple(m.id for m in down_world.movable if m.id != self.oid
-                    and m.polygon.intersection(corridor).area > OVERLAP_TOLERANCE)
+        hit = tuple(m.id for m in down_world.movable if m.id != self.oid and in_corridor(m.polygon, corridor))
         return hit or (self.oid,)
 
 
