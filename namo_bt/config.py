@@ -16,9 +16,10 @@ its keys onto that dataclass's fields (SI units and radians, as in the code, unl
                       ``mode_params``: :class:`~namo_bt.contact.ModeSelectionParams`)
 ====================  =====================================================================================
 
-A file may give any subset; the rest keeps its default. Validation is strict: an unknown key or a value
-of the wrong type is a :class:`ConfigError` (a :class:`~namo_bt.errors.UserError`: exit code 2) naming
-the file, the dotted key and what is allowed. Fields that another option decides are not settable here:
+A file may give any subset; the rest keeps its default. Validation is strict: an unknown key, a value
+of the wrong type or one out of range (a number below zero where the default is not negative, zero or
+less for the keys in :data:`POSITIVE`) is a :class:`ConfigError` (a :class:`~namo_bt.errors.UserError`:
+exit code 2) naming the file, the dotted key and what is allowed. Fields that another option decides are not settable here:
 the pusher (``--pusher``), the skills' planning mode (lock-step or not) and control period (the
 backend's), and the push executor's stand-off and acceptance tolerances, which *are* the push search's
 ``standoff``, ``pos_tol`` and ``yaw_tol`` (one place for shared tolerances).
@@ -90,6 +91,24 @@ SECTIONS: tuple[Section, ...] = (
                    "accept_yaw_tolerance": "push_search.yaw_tol", "search": "the search namespace"},
             doc="the pushing skills (stand-off and acceptance tolerances are push_search's)"),
 )
+
+#: numbers that must be above zero: a spacing, step, resolution, speed or time limit of 0 never moves or
+#: never ends, and a shot interval of 0 divides by zero. ``*`` stands for one namespace level (coarse, fine).
+POSITIVE = frozenset({
+    "relocation.candidate_spacing", "relocation.level_limits", "relocation.nav_time_limit",
+    "push_search.step", "push_search.pos_tol", "push_search.yaw_tol", "push_search.lattice_xy",
+    "push_search.lattice_yaw", "push_search.heuristic_weight",
+    "search.*.lattice", "search.*.step", "search.*.heuristic_resolution", "search.*.heuristic_weight",
+    "search.*.shot_every",
+    "navigation.time_limit", "navigation.grid_resolution", "navigation.max_reference_paths",
+    "push_execution.push_speed", "push_execution.min_push_speed", "push_execution.path_step",
+    "push_execution.stall_time", "push_execution.contact_speed", "push_execution.contact_timeout",
+    "push_execution.backoff_speed", "push_execution.backoff_timeout", "push_execution.retreat_timeout",
+    "push_execution.plan_time_limit", "push_execution.slide_timeout", "push_execution.reverse_leg_step",
+    "push_execution.position_tolerance", "push_execution.yaw_tolerance",
+    "push_execution.mode_params.push_step", "push_execution.mode_params.position_tolerance",
+    "push_execution.mode_params.yaw_tolerance",
+})
 
 #: string keys with a fixed set of values (dotted key -> the values)
 CHOICES: dict[str, tuple[str, ...]] = {"push_execution.planner": PLANNERS,
@@ -237,8 +256,11 @@ def _convert(value: Any, hint: Any, default: Any, where: str, source: str) -> An
         if not (len(args) == 2 and args[1] is Ellipsis) and len(value) != len(args):
             raise ConfigError(f"{source}: {where}: expected a list of {len(args)} values, got {len(value)}")
         item_types = [args[0]] * len(value) if args[-1] is Ellipsis else list(args)
-        return tuple(_convert(v, t, None, f"{where}[{i}]", source)
-                     for i, (v, t) in enumerate(zip(value, item_types, strict=True)))
+        items = tuple(_convert(v, t, None, f"{where}[{i}]", source)
+                      for i, (v, t) in enumerate(zip(value, item_types, strict=True)))
+        for i, v in enumerate(items):
+            _check_range(v, where, default, f"{where}[{i}]", source)
+        return items
     ok = {float: isinstance(value, int | float) and not isinstance(value, bool),
           int: isinstance(value, int) and not isinstance(value, bool),
           bool: isinstance(value, bool), str: isinstance(value, str)}.get(hint)
@@ -251,7 +273,27 @@ def _convert(value: Any, hint: Any, default: Any, where: str, source: str) -> An
     choices = CHOICES.get(where)
     if choices is not None and value not in choices:
         raise ConfigError(f"{source}: {where}: expected one of {', '.join(choices)}, got {value!r}")
+    if default is not None:
+        _check_range(value, where, default, where, source)
     return float(value) if hint is float else value
+
+
+def _check_range(value: Any, key: str, default: Any, where: str, source: str) -> None:
+    """Numbers of POSITIVE keys must be > 0; other numbers >= 0 unless the default (or one of a list's
+    defaults) is negative: those keys are signed (e.g. a depth in front of a face, a yaw offset)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return
+    defaults = default if isinstance(default, tuple | list) else (default,)
+    signed = any(isinstance(d, int | float) and not isinstance(d, bool) and d < 0 for d in defaults)
+    if _positive(key) and value <= 0:
+        raise ConfigError(f"{source}: {where}: must be above zero, got {value!r}")
+    if not signed and value < 0:
+        raise ConfigError(f"{source}: {where}: must not be negative, got {value!r}")
+
+
+def _positive(key: str) -> bool:
+    parts = key.split(".")
+    return key in POSITIVE or (len(parts) == 3 and f"{parts[0]}.*.{parts[2]}" in POSITIVE)
 
 
 def _merge(base: Any, values: Mapping[str, Any]) -> Any:
@@ -364,8 +406,9 @@ _EXAMPLE_HEAD = """
 The namo-bt configuration with every default (namo-bt plan|run|sim SCENE --config FILE).
 
 Generated by `python -m namo_bt.config > namo_bt/config_default.yaml`; a test keeps it equal to the code.
-Copy the keys you want to change into your own file: every key is optional, an unknown key or a value of
-the wrong type is an error (exit code 2). Lengths in metres, angles in radians (unless a name says _deg),
+Copy the keys you want to change into your own file: every key is optional, an unknown key, a value of
+the wrong type or out of range (negative where the default is not; zero for sizes, steps, speeds and
+time limits) is an error (exit code 2). Lengths in metres, angles in radians (unless a name says _deg),
 times in seconds. The effective configuration of a run is in its report.json under "config".
 """
 

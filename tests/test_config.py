@@ -51,11 +51,24 @@ def test_the_example_file_holds_every_default_and_nothing_else():
     ({"push_execution": {"mode_params": {"lambda_p": [1.0]}}}, r"lambda_p: expected a list of 2 values, got 1"),
     ({"push_execution": {"planner": "rrt"}}, r"push_execution\.planner: expected one of hybrid-astar, ompl"),
     ({"search": [1]}, r"search: expected a mapping of coarse, fine, got a list"),
+    ({"relocation": {"candidate_spacing": 0}}, r"relocation\.candidate_spacing: must be above zero, got 0"),
+    ({"search": {"fine": {"shot_every": 0}}}, r"search\.fine\.shot_every: must be above zero"),
+    ({"planner": {"safety_margin": -0.1}}, r"planner\.safety_margin: must not be negative, got -0\.1"),
+    ({"relocation": {"level_limits": [2.0, -1.0]}}, r"relocation\.level_limits\[1\]: must be above zero"),
+    ({"push_execution": {"max_switches": -1}}, r"push_execution\.max_switches: must not be negative"),
     ([1, 2], r"the top level: expected a mapping of planner, relocation, "),
 ])
 def test_a_bad_key_or_value_names_the_file_and_the_dotted_key(data, match):
     with pytest.raises(ConfigError, match=match):
         parse_config(data, "f.yaml")
+
+
+def test_signed_keys_take_negative_values_and_the_defaults_pass_their_own_checks():
+    """A key whose default is negative (a depth in front of a face, a yaw offset) is signed."""
+    values = parse_config({"push_execution": {"contact_depth": -0.02, "standoff_steps": [0.0, -0.3]},
+                           "relocation": {"yaw_offsets_deg": [0.0, -30.0]}}, "f.yaml")
+    assert values["push_execution"]["contact_depth"] == -0.02
+    assert parse_config(yaml.safe_load(example_yaml()), "default")      # every default is in range
 
 
 def test_values_merge_over_the_defaults_and_shared_tolerances_come_from_the_push_search(tmp_path: Path):
