@@ -14,6 +14,10 @@ its keys onto that dataclass's fields (SI units and radians, as in the code, unl
 ``navigation``        the planner's navigation queries (:class:`~namo_bt.planning.settings.NavigationParams`)
 ``push_execution``    the pushing skills (:class:`~namo_bt.skills.push_config.PushConfig`, with the nested
                       ``mode_params``: :class:`~namo_bt.contact.ModeSelectionParams`)
+``path_following``    the base's path follower (:class:`~namo_bt.skills.drive.FollowParams`): approach,
+                      repositioning and Navigate; goal tolerances are each caller's (ports, push_search)
+``navigate``          the Navigate leaf's own planning and progress watch
+                      (:class:`~namo_bt.skills.drive.NavigateParams`)
 ====================  =====================================================================================
 
 A file may give any subset; the rest keeps its default. Validation is strict: an unknown key, a value
@@ -51,12 +55,14 @@ from namo_bt.planning.push_search import PushSearchParams
 from namo_bt.planning.relocation import RelocationParams
 from namo_bt.planning.settings import NavigationParams, PlanningSettings, SearchPasses
 from namo_bt.scene import PlannerParams, Scene
+from namo_bt.skills.drive import FollowParams, NavigateParams
 from namo_bt.skills.push_config import PushConfig
 
 EXAMPLE_FILE = Path(__file__).resolve().parent / "config_default.yaml"
 #: the ``--config`` option's help, the same on every command that takes it
 CONFIG_HELP = ("YAML file of tunables, namespaced planner, relocation, push_search, search, navigation, "
-               "push_execution (every key optional; defaults and documentation: namo_bt/config_default.yaml)")
+               "push_execution, path_following, navigate (every key optional; defaults and documentation: "
+               "namo_bt/config_default.yaml)")
 
 
 class ConfigError(UserError, ValueError):
@@ -88,8 +94,14 @@ SECTIONS: tuple[Section, ...] = (
             fixed={"contact": "--pusher", "async_planning": "the backend (inline when lock-step)",
                    "control_dt": "the backend's control period", "standoff": "push_search.standoff",
                    "accept_position_tolerance": "push_search.pos_tol",
-                   "accept_yaw_tolerance": "push_search.yaw_tol", "search": "the search namespace"},
+                   "accept_yaw_tolerance": "push_search.yaw_tol", "search": "the search namespace",
+                   "follow": "the path_following namespace", "navigate": "the navigate namespace"},
             doc="the pushing skills (stand-off and acceptance tolerances are push_search's)"),
+    Section("path_following", FollowParams(),
+            fixed={"position_tolerance": "each caller (the Navigate leaf's ports, push_search.pos_tol)",
+                   "yaw_tolerance": "each caller (the Navigate leaf's ports)"},
+            doc="the base's path follower (approach, repositioning, Navigate)"),
+    Section("navigate", NavigateParams(), doc="the Navigate leaf's own planning and progress watch"),
 )
 
 #: numbers that must be above zero: a spacing, step, resolution, speed or time limit of 0 never moves or
@@ -108,6 +120,8 @@ POSITIVE = frozenset({
     "push_execution.position_tolerance", "push_execution.yaw_tolerance",
     "push_execution.mode_params.push_step", "push_execution.mode_params.position_tolerance",
     "push_execution.mode_params.yaw_tolerance",
+    "path_following.lookahead", "path_following.max_speed", "path_following.max_turn_rate",
+    "path_following.stall_time", "navigate.plan_time_limit", "navigate.progress_time",
 })
 
 #: string keys with a fixed set of values (dotted key -> the values)
@@ -146,7 +160,8 @@ class NamoConfig:
         ps = self.push_search
         return replace(self.section("push_execution"), contact=contact, async_planning=async_planning,
                        standoff=ps.standoff, accept_position_tolerance=ps.pos_tol, accept_yaw_tolerance=ps.yaw_tol,
-                       search=self.planning.search.passes)
+                       search=self.planning.search.passes, follow=self.section("path_following"),
+                       navigate=self.section("navigate"))
 
     def scene(self, scene: Scene) -> Scene:
         """``scene`` with the ``planner`` namespace's values over its own planner section."""

@@ -132,3 +132,18 @@ push_execution:  # the pushing skills (stand-off and acceptance tolerances are p
   planner: hybrid-astar
   lag_gain: 2.0  # 1/s: integral gain on the pusher's lag behind its reference
   max_lag_offset: 0.08
+
+path_following:  # the base's path follower (approach, repositioning, Navigate)
+  lookahead: 0.3  # pure-pursuit look-ahead distance
+  max_speed: 0.5  # forward speed cap
+  max_turn_rate: 2.0  # yaw rate cap (rad/s)
+  turn_in_place: 0.6  # |heading error| (rad) above which the base turns on the spot
+  heading_gain: 2.5  # 1/s, in-place turning gain
+  slow_radius: 0.3  # slow down within this distance of the end
+  stall_time: 4.0  # s without progress -> failure
+
+navigate:  # the Navigate leaf's own planning and progress watch
+  plan_margin: 0.05  # safety margin of its path from the observed pose (then none)
+  plan_time_limit: 2.0  # wall-clock safety net of that query (effort budgets decide)
+  progress_distance: 0.05  # FAILURE when the remaining path has not shrunk by this ...
+  progress_time: 30.0  # ... within this much sim time (moving but getting nowhere)

@@ -32,6 +32,16 @@ class FollowParams:
     stall_time: float = 4.0          # s without progress -> failure
 
 
+@dataclass(frozen=True)
+class NavigateParams:
+    """Tunables of the ``Navigate`` leaf's own planning and progress watch (SI units)."""
+
+    plan_margin: float = 0.05        # safety margin of its path from the observed pose (then none)
+    plan_time_limit: float = 2.0     # wall-clock safety net of that query (effort budgets decide)
+    progress_distance: float = 0.05  # FAILURE when the remaining path has not shrunk by this ...
+    progress_time: float = 30.0      # ... within this much sim time (moving but getting nowhere)
+
+
 @dataclass
 class FollowStep:
     """One follower output: track speeds, and whether the path end is reached."""

@@ -6,16 +6,18 @@ route's last pose in the *observed* world (every box at its observed pose) and f
 planner finds nothing, it follows the given route from its nearest pose instead, if that part of it is
 still collision-free in the observed world (else FAILURE, and the tree replans).
 SUCCESS: within the port tolerances of the goal. FAILURE: no route at all, the base stalled, or it kept
-moving without getting closer to the goal for 30 s.
+moving without getting closer to the goal for 30 s. The follower's and these thresholds are the
+configuration's ``path_following`` and ``navigate`` namespaces (``--config``; PushConfig.follow / .navigate).
 """
 
 from __future__ import annotations
 
 import math
 from concurrent.futures import Future
+from dataclasses import replace
 
 from namo_bt.skills.common import RobotSkill
-from namo_bt.skills.drive import FollowParams, PathFollower
+from namo_bt.skills.drive import FollowParams, NavigateParams, PathFollower
 from namo_bt.skills.link import Observation, observed_scene
 from namo_bt.skills.push_phases import PLANNER_POOL
 from namo_bt.skills.push_task import PhaseTick, stow_command
@@ -31,16 +33,13 @@ from namo_bt.scene import Scene
 class NavigatePhase:
     """Plan (in a worker thread) and follow a path to ``goal``."""
 
-    #: FAILURE when the remaining path has not shrunk by PROGRESS_M within PROGRESS_TIME_S (sim time)
-    PROGRESS_M = 0.05
-    PROGRESS_TIME_S = 30.0
-
     def __init__(self, scene: Scene, goal: Pose2, route: list[Pose2], position_tolerance: float,
-                 yaw_tolerance: float, margin: float = 0.05, time_limit: float = 2.0,
-                 search: tuple = ()) -> None:
+                 yaw_tolerance: float, search: tuple = (), follow: FollowParams | None = None,
+                 settings: NavigateParams | None = None) -> None:
         self.scene, self.goal, self.route = scene, goal, list(route)
-        self.params = FollowParams(position_tolerance=position_tolerance, yaw_tolerance=yaw_tolerance)
-        self.margin, self.time_limit = margin, time_limit
+        self.params = replace(follow or FollowParams(), position_tolerance=position_tolerance,
+                              yaw_tolerance=yaw_tolerance)
+        self.settings = settings or NavigateParams()
         self.search = search                  # Hybrid A* passes (empty: the defaults; PushConfig.search)
         self.follower: PathFollower | None = None
         self._future: Future | None = None
@@ -55,8 +54,9 @@ class NavigatePhase:
 
     def _plan(self, world: Scene, start: Pose2) -> list[Pose2]:
         grid = OccupancyGrid.from_scene(world)
-        for margin in (self.margin, 0.0):
-            res = plan_path(grid, start, self.goal, world.robot.footprint, margin, time_limit=self.time_limit,
+        for margin in (self.settings.plan_margin, 0.0):
+            res = plan_path(grid, start, self.goal, world.robot.footprint, margin,
+                            time_limit=self.settings.plan_time_limit,
                             search=self.search or None,
                             cancel=self._cancel)
             if res.ok:
@@ -85,12 +85,13 @@ class NavigatePhase:
             return PhaseTick(stow_command(), Status.SUCCESS, "at the goal")
         if self.follower.stalled(obs.time, obs.base):
             return PhaseTick(stow_command(), Status.FAILURE, "navigation stalled (blocked?)")
-        if self._best_time is None or step.distance_to_end < self._best - self.PROGRESS_M:
+        watch = self.settings
+        if self._best_time is None or step.distance_to_end < self._best - watch.progress_distance:
             self._best, self._best_time = min(self._best, step.distance_to_end), obs.time
-        elif obs.time - self._best_time > self.PROGRESS_TIME_S:
+        elif obs.time - self._best_time > watch.progress_time:
             # moving but getting nowhere (e.g. shuffling against a box): fail so that the tree replans
             return PhaseTick(stow_command(), Status.FAILURE,
-                             f"navigation made no progress for {self.PROGRESS_TIME_S:.0f} s "
+                             f"navigation made no progress for {watch.progress_time:.0f} s "
                              f"({step.distance_to_end:.2f} m from the goal)")
         return PhaseTick(stow_command(step.left, step.right))
 
@@ -106,4 +107,5 @@ class NavigateSkill(RobotSkill):
         scene = self.scene()
         return NavigatePhase(scene, goal, route, float(self.ports.get("position_tolerance_m", 0.10)),
                              math.radians(float(self.ports.get("yaw_tolerance_deg", 10.0))),
-                             search=self.push_config.search)
+                             search=self.push_config.search, follow=self.push_config.follow,
+                             settings=self.push_config.navigate)

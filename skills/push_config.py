@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from namo_bt.skills.drive import FollowParams, NavigateParams
+
 from namo_bt.contact import ModeSelectionParams
 from namo_bt.planning.push_search import PushSearchParams
 from namo_bt.pushers import PUSHERS
@@ -100,6 +102,10 @@ class PushConfig:
     #: the Hybrid A* passes of the skills' navigation (repositioning, Navigate): the configuration's
     #: ``search`` namespace (namo_bt.config); empty: the planner's defaults
     search: tuple[Any, ...] = ()
+    #: the base's path follower (approach, repositioning, Navigate; tolerances are each caller's) and the
+    #: Navigate leaf's own settings: the configuration's ``path_following`` and ``navigate`` namespaces
+    follow: FollowParams = FollowParams()
+    navigate: NavigateParams = NavigateParams()
     # -- control ----------------------------------------------------------------------------------------
     control_dt: float = 0.02               # s per tick (the link's control period)
     lag_gain: float = 2.0                  # 1/s: integral gain on the pusher's lag behind its reference

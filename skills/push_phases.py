@@ -13,7 +13,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
 from enum import StrEnum
 
-from namo_bt.skills.drive import FollowParams, PathFollower
+from namo_bt.skills.drive import PathFollower
 from namo_bt.skills.link import Observation, observed_scene
 from namo_bt.skills.push_geometry import box_clearance, pre_contact_pose, pusher_depth, pusher_lateral_error
 from namo_bt.skills.push_task import PhaseTick, PushTask, failed, ready_posture, stow_command, succeeded
@@ -115,7 +115,8 @@ class ApproachPhase:
                           f"{res.reason}".strip())
         self.goal = goal
         task.note(obs, f"approach {self.mode}: path of {res.length:.2f} m")
-        self.follower = PathFollower(res.path, FollowParams(position_tolerance=self.tolerance), task.geometry)
+        follow = replace(task.config.follow, position_tolerance=self.tolerance)
+        self.follower = PathFollower(res.path, follow, task.geometry)
         return None
 
     def tick(self, obs: Observation) -> PhaseTick:

@@ -143,3 +143,14 @@ def test_run_report_holds_the_effective_configuration(tmp_path: Path):
     assert report["config"]["push_execution"]["push_speed"] == 0.3
     assert report["config"]["relocation"] == DEFAULTS.effective()["relocation"]
     assert set(report["config"]) == set(DEFAULTS.effective())
+
+
+def test_the_navigation_skills_settings_come_from_the_configuration(tmp_path: Path):
+    cfg = load_config(write(tmp_path, {"navigate": {"progress_time": 12.0}, "path_following": {"max_speed": 0.3}}))
+    skills = cfg.push_config()
+    assert skills.navigate.progress_time == 12.0 and skills.follow.max_speed == 0.3
+    assert cfg.effective()["navigate"]["progress_time"] == 12.0
+    assert "follow" not in cfg.effective()["push_execution"]          # one place for each value
+    with pytest.raises(ConfigError, match=r"path_following\.position_tolerance: unknown key here: it is set by "
+                                          r"each caller"):
+        parse_config({"path_following": {"position_tolerance": 0.2}}, "f.yaml")

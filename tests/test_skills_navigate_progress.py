@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import time
 
+import pytest
+from namo_bt.skills.drive import NavigateParams
 from namo_bt.skills.link import Observation
 from namo_bt.skills.navigate import NavigatePhase
 from py_trees.common import Status
@@ -28,8 +30,11 @@ def observation(base: Pose2, t: float) -> Observation:
     return Observation(state, {})
 
 
-def test_navigation_that_moves_but_makes_no_progress_fails_after_the_progress_window():
-    phase = NavigatePhase(SCENE, Pose2(8.0, 3.0, 0.0), [], position_tolerance=0.1, yaw_tolerance=math.radians(10))
+@pytest.mark.parametrize("window", [NavigateParams().progress_time, 12.0])
+def test_navigation_that_moves_but_makes_no_progress_fails_after_the_progress_window(window):
+    """The window is the ``navigate.progress_time`` of the configuration (default 30 s)."""
+    phase = NavigatePhase(SCENE, Pose2(8.0, 3.0, 0.0), [], position_tolerance=0.1, yaw_tolerance=math.radians(10),
+                          settings=NavigateParams(progress_time=window))
     start = Pose2(1.5, 3.0, 0.0)
     deadline = time.monotonic() + 20.0
     while phase.follower is None and time.monotonic() < deadline:      # planning runs in a worker thread
@@ -38,10 +43,10 @@ def test_navigation_that_moves_but_makes_no_progress_fails_after_the_progress_wi
     assert phase.follower is not None
     # the base shuffles back and forth by 5 cm (never "stalled": it keeps moving), never closer to the goal
     t, out = 0.0, None
-    while t < 2.0 * NavigatePhase.PROGRESS_TIME_S:
+    while t < 2.0 * window:
         t += 0.5
         out = phase.tick(observation(Pose2(1.5 - 0.05 * (int(t * 2) % 2), 3.0, 0.0), t))
         if out.status != Status.RUNNING:
             break
     assert out is not None and out.status == Status.FAILURE and "no progress" in out.reason, out
-    assert NavigatePhase.PROGRESS_TIME_S <= t <= NavigatePhase.PROGRESS_TIME_S + 2.0
+    assert window <= t <= window + 2.0
