@@ -57,6 +57,7 @@ from namo_bt.planning.settings import NavigationParams, PlanningSettings, Search
 from namo_bt.scene import PlannerParams, Scene
 from namo_bt.skills.drive import FollowParams, NavigateParams
 from namo_bt.skills.push_config import PushConfig
+from namo_bt.yaml_file import read_yaml_file
 
 EXAMPLE_FILE = Path(__file__).resolve().parent / "config_default.yaml"
 #: the ``--config`` option's help, the same on every command that takes it
@@ -185,13 +186,7 @@ def load_config(path: str | Path | None) -> NamoConfig:
     """The configuration in the YAML file ``path`` (None: the defaults); ConfigError when invalid."""
     if path is None:
         return DEFAULTS
-    p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the configuration file ({exc.strerror or exc})") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml_file(path, ConfigError, "configuration file")
     return NamoConfig(str(path), parse_config(data, str(path)))
 
 

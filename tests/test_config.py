@@ -154,3 +154,19 @@ def test_the_navigation_skills_settings_come_from_the_configuration(tmp_path: Pa
     with pytest.raises(ConfigError, match=r"path_following\.position_tolerance: unknown key here: it is set by "
                                           r"each caller"):
         parse_config({"path_following": {"position_tolerance": 0.2}}, "f.yaml")
+
+
+@pytest.mark.parametrize("kind", ["config", "rules", "robot"])
+def test_every_user_yaml_file_reports_a_syntax_error_with_its_line(tmp_path: Path, kind: str):
+    """The configuration, the substitution rules and the ROS 2 robot file share one reader."""
+    from namo_bt.bt.substitution import SubstitutionError, load_rules
+    from namo_bt.transport.ros2.robot_file import RobotFileError, load_robot_file
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("a: 1\nb: [1, 2\n", encoding="utf-8")
+    load, error = {"config": (load_config, ConfigError), "rules": (load_rules, SubstitutionError),
+                   "robot": (load_robot_file, RobotFileError)}[kind]
+    with pytest.raises(error, match=r"bad\.yaml: not valid YAML \(.*line 3, column 1\)"):
+        load(bad)
+    with pytest.raises(error, match=r"missing\.yaml: cannot read the .*file \(No such file"):
+        load(tmp_path / "missing.yaml")

@@ -22,9 +22,8 @@ import fnmatch
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from namo_bt.errors import UserError
+from namo_bt.yaml_file import read_yaml_file
 
 #: the leaf categories a rule may name (registry node categories)
 CATEGORIES = ("skill", "decision", "builtin")
@@ -123,11 +122,5 @@ def from_data(data: object, origin: str) -> Substitution:
 
 def load_rules(path: str | Path) -> Substitution:
     """Read a YAML rules file."""
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise SubstitutionError(f"{path}: cannot read rules file: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise SubstitutionError(f"{path}: invalid YAML: {str(exc).splitlines()[0]}") from None
+    data = read_yaml_file(path, SubstitutionError, "substitution rules file")
     return from_data(data, str(path))

@@ -10,11 +10,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from namo_bt.errors import UserError
 from namo_bt.transport.ros2 import msgtypes
 from namo_bt.transport.ros2.names import Flavour, check_name
+from namo_bt.yaml_file import read_yaml_file
 
 ROBOTS_DIR = Path(__file__).with_name("robots")
 DEFAULT_ROBOT = ROBOTS_DIR / "default.yaml"
@@ -87,12 +86,7 @@ class RobotFile:
 def load_robot_file(path: str | Path | None = None) -> RobotFile:
     """Load and check a robot file (None: the default robot; a bare name: robots/<name>.yaml)."""
     p = _resolve(path)
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise RobotFileError(f"{p}: cannot read robot file ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise RobotFileError(f"{p}: not valid YAML ({exc})") from None
+    data = read_yaml_file(p, RobotFileError, "robot file")
     if not isinstance(data, dict):
         raise RobotFileError(f"{p}: expected a mapping at the top level")
     try:
