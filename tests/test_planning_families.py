@@ -27,7 +27,10 @@ CASES = [("doorway_tight", 3), ("wide_gap", 4), ("l_corridor", 5), ("against_wal
          ("against_wall", 3100),
          # failed before: the box, 2 mm below the wall line and 2 cm from the doorway jamb, "had" 2 cm of
          # clearance, so sliding it under the wall was ruled out
-         ("against_wall", 4201)]
+         ("against_wall", 4201),
+         # failed before: the box is pushed along the wall it stands against, and a robot centred on its
+         # 0.77 m face stands 8.7 cm from that wall, inside the 10 cm margin (see the wall-push test below)
+         ("against_wall", 5008)]
 
 
 def _overlap(a, b) -> float:
@@ -58,3 +61,22 @@ def test_generated_scene_plans_and_the_plan_is_exactly_collision_free(family: st
     for m in scene.movable:
         if m.id not in moved:
             assert world.movable_by_id(m.id).pose == m.pose
+
+
+def test_a_box_is_pushed_along_its_wall_with_the_wall_push_margin_only_when_nothing_keeps_the_margin():
+    from dataclasses import replace
+
+    from namo_bt.planning.relocation import RelocationParams, plan_relocation
+
+    scene = scene_from_dict(gs.generate("against_wall", 5008), source="against_wall-5008")
+    start, goal = scene.robot.start, scene.robot.goal
+    strict = replace(RelocationParams(), wall_push_margin=scene.planner.safety_margin)
+    assert not plan_relocation(scene, "wall_box", start, goal, params=strict).ok
+    out = plan_relocation(scene, "wall_box", start, goal)
+    assert out.ok and out.push_margin == RelocationParams().wall_push_margin
+    walls = shapely.union_all([f.polygon for f in scene.fixed])
+    for base in out.relocation.contact_poses:
+        assert footprint_polygon(base, scene.robot.footprint).distance(walls) >= out.push_margin - 2e-3
+    doorway = scene_from_dict(gs.generate("doorway_tight", 3))          # room beside the box: the scene's margin
+    kept = plan_relocation(doorway, "door_box", doorway.robot.start, doorway.robot.goal)
+    assert kept.ok and kept.push_margin is None

@@ -71,6 +71,7 @@ class RelocationParams:
     nav_time_limit: float = 30.0                    # safety net per sub-query (effort budgets decide)
     switch_retries: int = 1                         # lazy re-searches after an unreachable contact switch
     switch_expansions: int = 400                    # effort bound of a contact-switch navigation query
+    wall_push_margin: float = 0.03                  # robot margin of a push when none keeps the safety margin (m)
 
     @property
     def pusher(self) -> Pusher:
@@ -137,6 +138,8 @@ class RelocationResult:
     alternatives: list[Relocation] = field(default_factory=list)   # all verified ones, cheapest first
     bounded: bool = False            # the search stopped on the caller's cost bound
     corridor_relaxed: bool = False   # no target outside the route corridor: Phi_nav alone decided
+    #: the robot's margin during the push when it is below the scene's (a box slid along its wall)
+    push_margin: float | None = None
     #: the box's faces the robot can reach from where it stands, as compass directions of their normals
     reachable_faces: tuple[str, ...] = ()
 
@@ -162,7 +165,8 @@ class _Planner:
     """State shared by the candidate evaluations of one plan_relocation call."""
 
     def __init__(self, world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal: Pose2,
-                 protect: Polygon | None, ignore: Sequence[str], params: RelocationParams, nav: NavContext):
+                 protect: Polygon | None, ignore: Sequence[str], params: RelocationParams, nav: NavContext,
+                 push_margin: float | None = None):
         params = params.for_pusher(params.pusher.on(world.robot.geometry))   # the scene's robot pushes
         self.world = world
         self.oid = obstacle_id
@@ -195,7 +199,9 @@ class _Planner:
         clearance = min(params.push.exact_box_clearance, self.clearance0)
         #: a box may end as near the obstacles as it starts (slid along the wall it stands against)
         self.placement_clearance = min(params.placement_clearance, self.clearance0)
-        self.search = PushSearch(self.box.size, raster, world.robot.footprint, pl.safety_margin,
+        #: the robot's margin in the push search (the scene's, or the wall-push fallback's)
+        self.push_margin = pl.safety_margin if push_margin is None else min(push_margin, pl.safety_margin)
+        self.search = PushSearch(self.box.size, raster, world.robot.footprint, self.push_margin,
                                  pl.alpha, pl.beta, pl.gamma, replace(params.push, exact_box_clearance=clearance),
                                  exact=exact_grid, cancel=nav.cancel)
         self.search.set_cancel(nav.cancel)
@@ -444,6 +450,30 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
     check_cancel(nav.cancel, "relocation")
     pl = _Planner(world, obstacle_id, robot_pose, next_goal, protect, ignore, params, nav)
     pl.cost_bound = cost_bound
+    out = _search_relaxing_corridor(pl, protect, exclude_targets, progress)
+    if out.ok or out.bounded or params.wall_push_margin >= pl.push_margin:
+        return out
+    # A box pressed against a wall is pushed along it with the robot beside the wall: a robot as wide as the
+    # box keeps less than the safety margin there (a footprint 0.6 m wide on a 0.77 m face, 9 cm from the
+    # wall for a 10 cm margin). Only when no push keeps the margin, the push itself may come this near.
+    if progress:
+        progress(f"relocate {obstacle_id}: no push keeps the {pl.push_margin:g} m margin; pushes that keep "
+                 f"{params.wall_push_margin:g} m (along a wall)")
+    near = _Planner(world, obstacle_id, robot_pose, next_goal, protect, ignore, params, nav,
+                    push_margin=params.wall_push_margin)
+    near.cost_bound = cost_bound
+    relaxed = _search_relaxing_corridor(near, protect, exclude_targets, progress)
+    relaxed.candidates_tried += out.candidates_tried
+    relaxed.push_margin = near.push_margin
+    if not relaxed.ok:
+        relaxed.rejected = out.rejected + relaxed.rejected
+    return relaxed
+
+
+def _search_relaxing_corridor(pl: _Planner, protect: Polygon | None, exclude_targets: Sequence[Pose2],
+                              progress: Callable[[str], None] | None) -> RelocationResult:
+    """Targets outside the route corridor first; when none passes, targets anywhere (Phi_nav decides)."""
+    obstacle_id = pl.oid
     out = _search_targets(pl, protect, exclude_targets, progress)
     if out.ok or out.bounded or protect is None or protect.is_empty:
         return out
