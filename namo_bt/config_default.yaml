@@ -26,7 +26,7 @@ relocation:  # candidate targets of a relocation
   nav_time_limit: 30.0  # safety net per sub-query (effort budgets decide)
   switch_retries: 1  # lazy re-searches after an unreachable contact switch
   switch_expansions: 400  # effort bound of a contact-switch navigation query
-  wall_push_margin: 0.03  # robot margin of a push when none keeps the safety margin (m)
+  wall_push_margin: 0.03  # robot margin pushing a box pressed against a wall, when no push keeps the safety margin (m)
 
 push_search:  # object push-path search (the pusher is --pusher's)
   step: 0.2  # pusher travel per primitive (m)

@@ -71,7 +71,7 @@ class RelocationParams:
     nav_time_limit: float = 30.0                    # safety net per sub-query (effort budgets decide)
     switch_retries: int = 1                         # lazy re-searches after an unreachable contact switch
     switch_expansions: int = 400                    # effort bound of a contact-switch navigation query
-    wall_push_margin: float = 0.03                  # robot margin of a push when none keeps the safety margin (m)
+    wall_push_margin: float = 0.03                  # robot margin pushing a box pressed against a wall, when no push keeps the safety margin (m)
 
     @property
     def pusher(self) -> Pusher:
@@ -451,11 +451,13 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
     pl = _Planner(world, obstacle_id, robot_pose, next_goal, protect, ignore, params, nav)
     pl.cost_bound = cost_bound
     out = _search_relaxing_corridor(pl, protect, exclude_targets, progress)
-    if out.ok or out.bounded or params.wall_push_margin >= pl.push_margin:
+    pressed = pl.clearance0 < params.placement_clearance      # the box stands against something
+    if out.ok or out.bounded or not pressed or params.wall_push_margin >= pl.push_margin:
         return out
     # A box pressed against a wall is pushed along it with the robot beside the wall: a robot as wide as the
     # box keeps less than the safety margin there (a footprint 0.6 m wide on a 0.77 m face, 9 cm from the
-    # wall for a 10 cm margin). Only when no push keeps the margin, the push itself may come this near.
+    # wall for a 10 cm margin). Only such a box, and only when no push keeps the margin, may be pushed with
+    # the robot this near.
     if progress:
         progress(f"relocate {obstacle_id}: no push keeps the {pl.push_margin:g} m margin; pushes that keep "
                  f"{params.wall_push_margin:g} m (along a wall)")
