@@ -104,6 +104,7 @@ def key_blockers(world: Scene, ref: ReferencePath, nav: NavContext, candidates: 
         return []
     start, goal = world.robot.start, world.robot.goal
     tube: Polygon | None = ref.corridor.buffer(TUBE_WIDTH)
+    check_cancel(nav.cancel, "key blockers")         # buffering a long corridor is one long call
     tag: object = ("tube", ref.index)
     empty = world.without_movables()
     if not nav.plan(empty, start, goal, allowed=tube, tag=tag).ok:
@@ -191,6 +192,7 @@ def fill_blockers(world: Scene, ref: ReferencePath, nav: NavContext,
                   progress: Callable[[str], None] | None = None) -> ReferencePath:
     """Fill in the initial (Eq. 4) and key (Eq. 5) blockers of one reference path."""
     ref.initial_blockers = initial_blockers(world, ref.corridor, ref.path)
+    check_cancel(nav.cancel, "key blockers")
     ref.key_blockers = key_blockers(world, ref, nav)
     if progress:
         progress(f"reference path {ref.index + 1}: initial blockers {ref.initial_blockers or '-'}, "

@@ -12,6 +12,9 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 import shapely
+from scipy import fft
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 from shapely.geometry import Polygon
 
 from namo_bt.geometry import Pose2, wrap_angle
@@ -155,8 +158,6 @@ class RectCSpace:
         # tiles read windows of the occupancy with the kernel's reach around them (zeros outside the map)
         self._occ = np.zeros((self._nty * t + 2 * r, self._ntx * t + 2 * r), dtype=np.float32)
         self._occ[r:r + raster.ny, r:r + raster.nx] = raster.occ
-        from scipy import fft
-
         w = t + 2 * r
         self._fft_shape = (fft.next_fast_len(w + 2 * r, real=True), fft.next_fast_len(w + 2 * r, real=True))
         self._kernels: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -168,8 +169,6 @@ class RectCSpace:
         """Kernel spectrum of bin ``b`` and its in-bounds masks (columns, rows)."""
         k = self._kernels.get(b)
         if k is None:
-            from scipy import fft
-
             yaw = b * self.bin_width
             hl, hw = self.hl + self.grow, self.hw + self.grow
             r = self._r
@@ -192,8 +191,6 @@ class RectCSpace:
 
     def _build(self, tiles: np.ndarray) -> None:
         """Build the map tiles with flat indices ``tiles`` (bin, tile row, tile col), batched in one FFT."""
-        from scipy import fft
-
         t, r = self.TILE, self._r
         ny, nx = self.raster.ny, self.raster.nx
         b, rest = np.divmod(tiles, self._nty * self._ntx)
@@ -215,8 +212,6 @@ class RectCSpace:
 
     def _build_whole(self, b: int) -> None:
         """Build every tile of bin ``b`` at once (one FFT of the whole map)."""
-        from scipy import fft
-
         r = self._r
         ny, nx = self.raster.ny, self.raster.nx
         _, cols, rows = self._kernel(b)
@@ -276,9 +271,6 @@ class RectCSpace:
 
 def geodesic_distance(free: np.ndarray, res: float, goal_ij: tuple[int, int]) -> np.ndarray:
     """8-connected shortest-path distance (m) from a goal cell over the ``free`` cells (inf elsewhere)."""
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import dijkstra
-
     ny, nx = free.shape
     idx = np.arange(ny * nx).reshape(ny, nx)
     rows, cols, w = [], [], []

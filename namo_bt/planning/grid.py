@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 from scipy import ndimage
+from scipy.sparse import csr_matrix
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
@@ -550,19 +551,21 @@ def _cells_overlap_convex(verts: np.ndarray, cx: np.ndarray, cy: np.ndarray, h: 
     return hit
 
 
-def cell_graph(free: np.ndarray, cell: float):
+def cell_graph(free: np.ndarray, cell: float, cancel: CancelChecker | None = None):
     """Undirected 8-connected graph (scipy CSR, edge weight = metric step) over the True cells of ``free``,
-    indexed row-major; used for distance-to-goal fields (Hybrid A* heuristic, push-search geodesics)."""
-    from scipy.sparse import csr_matrix
-
+    indexed row-major; used for distance-to-goal fields (Hybrid A* heuristic, push-search geodesics).
+    ``cancel`` is polled between the edge directions and before the matrix is assembled (tens of ms each
+    on a 20 x 20 m map)."""
     ny, nx = free.shape
     idx = np.arange(ny * nx).reshape(ny, nx)
     rows, cols, w = [], [], []
     for di, dj, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
+        check_cancel(cancel, "distance field")
         r0, r1 = max(0, -di), ny - max(0, di)
         c0, c1 = max(0, -dj), nx - max(0, dj)
         ok = free[r0:r1, c0:c1] & free[r0 + di:r1 + di, c0 + dj:c1 + dj]
         rows.append(idx[r0:r1, c0:c1][ok])
         cols.append(idx[r0 + di:r1 + di, c0 + dj:c1 + dj][ok])
         w.append(np.full(int(ok.sum()), cost * cell))
+    check_cancel(cancel, "distance field")
     return csr_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(ny * nx, ny * nx))

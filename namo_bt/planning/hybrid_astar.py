@@ -335,6 +335,7 @@ class HybridAStar:
         the goal's heading line, so a goal that leaves no room to turn (against a wall or a box) is entered
         straight, forwards or backwards. Returns (motion, via pose or None) or None."""
         goal = self.goal
+        check_cancel(self.cancel, "Hybrid A*")     # a shot near the goal checks up to a dozen motions
         direct = self.connect(x, y, yaw, goal.x, goal.y, goal.yaw, fixed_end=True)
         if direct is not None or not near:
             return (direct, None) if direct is not None else None

@@ -35,7 +35,7 @@ from namo_bt.planning.ties import cell_index
 from namo_bt.scene import OVERLAP_TOLERANCE, MovableBox
 
 #: Candidates placed per exact test between two polls of the cancel checker.
-CHUNK = 400
+CHUNK = 150
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
+from scipy.sparse.csgraph import dijkstra
 
 from namo_bt.contact import FACES, ContactMode, sticking_motion
 from namo_bt.geometry import Pose2, wrap_angle
@@ -169,6 +171,7 @@ class PushSearch:
                  params: PushSearchParams | None = None, exact: OccupancyGrid | None = None,
                  cancel: CancelChecker | None = None):
         self.size = size
+        self.cancel = cancel                            # polled in the lazy maps (set_cancel replaces it)
         #: a grid of the same obstacles backed by their real polygons: box and robot poses the
         #: (conservative, ~7-10 cm) raster rejects are re-checked on it, so a box that fits a gap with a
         #: centimetre to spare, or a contact pose in a tight pocket, is not lost (box: with
@@ -181,14 +184,14 @@ class PushSearch:
         self.p = params or PushSearchParams()
         self.table = ModeTable(size, self.p.step, self.p.standoff, self.p.pusher)
         self.robot_cs = RectCSpace(raster, robot_footprint[0], robot_footprint[1], robot_margin)
+        check_cancel(cancel, "push search")
         self.box_cs = RectCSpace(raster, size[0], size[1], self.p.box_clearance)
+        check_cancel(cancel, "push search")
         #: the exact re-check only where it can change the answer: poses whose rectangle, shrunk by the
         #: raster's whole conservatism, is still raster-free (else the real rectangle surely collides)
         self._robot_band = _band(raster, robot_footprint, robot_margin, self.robot_cs, 0.0)
         self._box_band = _band(raster, size[:2], self.p.box_clearance, self.box_cs,
                                self.p.box_clearance - self.p.exact_box_clearance)
-        from scipy import ndimage
-
         check_cancel(cancel, "push search")            # each map of this constructor is one long call
         clear = ndimage.distance_transform_edt(~raster.occ) * raster.res
         check_cancel(cancel, "push search")
@@ -215,6 +218,7 @@ class PushSearch:
 
     def set_cancel(self, cancel: CancelChecker | None) -> None:
         """Poll ``cancel`` in the lazy map builds too (the search itself gets it as an argument)."""
+        self.cancel = cancel
         for cs in (self.robot_cs, self.box_cs, self._robot_band, self._box_band):
             if cs is not None:
                 cs.cancel = cancel
@@ -295,8 +299,6 @@ class PushSearch:
     def robot_passable(self, occ: np.ndarray) -> np.ndarray:
         """Cells of raster ``occ`` (same grid as the search's) where the robot's centre may pass, optimistic
         (see :attr:`robot_pass_radius`): the map :meth:`approachable_modes` wants."""
-        from scipy import ndimage
-
         return ndimage.distance_transform_edt(~occ) * self.raster.res > self.robot_pass_radius
 
     def approachable_modes(self, world_free: np.ndarray, robot_pose: Pose2, box_pose: Pose2) -> np.ndarray:
@@ -305,8 +307,6 @@ class PushSearch:
         ``world_free``: free cells for the robot's inscribed disc in the world *with* the box (optimistic:
         it only rules out faces behind walls or other boxes, the navigation check decides the rest).
         """
-        from scipy import ndimage
-
         labels, _ = ndimage.label(world_free)
         ri, rj = self._cell(robot_pose.x, robot_pose.y)
         lab = labels[ri, rj]
@@ -350,14 +350,12 @@ class PushSearch:
     def _geodesic_graph(self):
         """Cell graph of :attr:`box_disc_free` (built once per search object; only the source changes)."""
         if self._graph is None:
-            self._graph = cell_graph(self.box_disc_free, self.raster.res)
+            self._graph = cell_graph(self.box_disc_free, self.raster.res, self.cancel)
         return self._graph
 
     def geodesic_to(self, goal: Pose2, limit: float = math.inf) -> np.ndarray:
         """Distance field (m) for the box centre to ``goal`` around obstacles (optimistic: inscribed disc),
         inf beyond ``limit``. A goal cell that is not free itself is entered from its free neighbours."""
-        from scipy.sparse.csgraph import dijkstra
-
         free = self.box_disc_free
         ny, nx = free.shape
         gi, gj = self._cell(goal.x, goal.y)

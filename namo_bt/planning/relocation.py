@@ -196,6 +196,7 @@ class _Planner:
         # a box that stands closer to something than the search's clearance (pressed against a wall) may
         # still slide along it: the least clearance it must keep is never more than it has
         self.clearance0 = self.current_clearance(polys)
+        check_cancel(nav.cancel, "relocation")
         clearance = min(params.push.exact_box_clearance, self.clearance0)
         #: a box may end as near the obstacles as it starts (slid along the wall it stands against)
         self.placement_clearance = min(params.placement_clearance, self.clearance0)

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import ndimage
 from shapely.geometry import Polygon
 
 from namo_bt.geometry import Pose2
@@ -49,9 +50,10 @@ class NavContext:
         key = ("_disc_labels", round(radius, 4))
         labels = grid.cache.get(key)
         if labels is None:
-            from scipy import ndimage
-
-            labels, _ = ndimage.label(grid.clearance_free_mask(radius), structure=np.ones((3, 3), dtype=bool))
+            mask = grid.clearance_free_mask(radius)          # a distance transform, then a labelling:
+            check_cancel(self.cancel, "navigation query")    # each one call of tens of ms on a large map
+            labels, _ = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
+            check_cancel(self.cancel, "navigation query")
             labels = grid.cache[key] = np.pad(labels, 1)     # padded like grid.cell_index
         (si, gi), (sj, gj) = grid.cell_index([start.x, goal.x], [start.y, goal.y])
         h, w = labels.shape
