@@ -87,26 +87,19 @@ def _binding(behaviour: py_trees.behaviour.Behaviour) -> PortBinding | None:
 
 
 def leaf_error(behaviour: py_trees.behaviour.Behaviour) -> LeafError:
-    """A failed leaf's error: its ``error_code``/``error_msg`` ports when bound and written, else the code and
-    feedback message the leaf holds."""
+    """A failed leaf's error: its ``error_msg`` / ``error_code`` ports where bound and written, else the
+    feedback message and code the leaf holds."""
     ports = _binding(behaviour)
-    bound = ports is not None and ports.bound("error_msg") and ports.bound("error_code")
-    msg = ports.get("error_msg", "") if bound else ""
-    code = ports.get("error_code", None) if bound else None
-    if bound and msg and code:
-        return LeafError(behaviour.name, _code(code), str(msg), True)
+    msg = ports.get("error_msg", "") if ports is not None and ports.bound("error_msg") else ""
+    code = ports.get("error_code", None) if ports is not None and ports.bound("error_code") else None
     own = getattr(behaviour, "error_code", ErrorCode.FAILED) or ErrorCode.FAILED
-    return LeafError(behaviour.name, _code(own), behaviour.feedback_message or "failed")
+    return LeafError(behaviour.name, _code(code or own), str(msg or behaviour.feedback_message or "failed"),
+                     bool(msg and code))
 
 
 def failure_reason(behaviour: py_trees.behaviour.Behaviour) -> str:
     """A failed leaf's reason: its ``error_msg`` port when bound and written, else its feedback message."""
-    ports = _binding(behaviour)
-    if ports is not None and ports.bound("error_msg"):
-        msg = ports.get("error_msg", "")
-        if msg:
-            return str(msg)
-    return behaviour.feedback_message or "failed"
+    return leaf_error(behaviour).message
 
 
 class FailureVisitor(py_trees.visitors.VisitorBase):
