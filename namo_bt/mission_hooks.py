@@ -108,7 +108,7 @@ class Recorder:
         self._switches: dict[int, int] = {}
         self.skill_failures: list[str] = []
         self.errors: list[LeafError] = []
-        self._skills: set[str] = set()
+        self._skills: set[int] = set()        # ids of the skill leaves (names need not be unique)
         self._blackboard = py_trees.blackboard.Client(name="Recorder")
         self._blackboard.register_key(K.PUSH_CONTEXT, access=py_trees.common.Access.READ)
 
@@ -126,12 +126,12 @@ class Recorder:
         yields, so it sees the FAILURE before the replan guard resets the branch)."""
         leaves = [info for info in tree.nodes   # skills, and the planning actions (not the strategy checks)
                   if info.category == "skill" or (info.category == "decision" and info.kind == ACTION)]
-        self._skills = {info.behaviour.name for info in leaves if info.category == "skill"}
+        self._skills = {id(info.behaviour) for info in leaves if info.category == "skill"}
         return FailureVisitor([info.behaviour for info in leaves], on_failure=self._failed)
 
-    def _failed(self, error: LeafError) -> None:
+    def _failed(self, error: LeafError, behaviour: py_trees.behaviour.Behaviour) -> None:
         self.errors.append(error)
-        if error.node in self._skills:
+        if id(behaviour) in self._skills:
             self.skill_failures.append(str(error))
 
     @property

@@ -107,12 +107,13 @@ class FailureVisitor(py_trees.visitors.VisitorBase):
 
     A visitor runs on each node right after its tick yields it (py_trees ``BehaviourTree.tick``), so it
     sees a leaf's FAILURE even when a parent (the replan guard) resets the branch later in the same tick.
-    ``watch`` selects the leaves (e.g. every action leaf); ``on_failure`` also receives each error.
+    ``watch`` selects the leaves (e.g. every action leaf); ``on_failure`` also receives each error with
+    the leaf that failed.
     ``failures`` keeps them as ``"<name>: <reason>"`` strings.
     """
 
     def __init__(self, watch: Iterable[py_trees.behaviour.Behaviour],
-                 on_failure: Callable[[LeafError], Any] | None = None):
+                 on_failure: Callable[[LeafError, py_trees.behaviour.Behaviour], Any] | None = None):
         super().__init__(full=False)
         self.watched = {id(b) for b in watch}
         self.errors: list[LeafError] = []
@@ -127,4 +128,4 @@ class FailureVisitor(py_trees.visitors.VisitorBase):
             error = leaf_error(behaviour)
             self.errors.append(error)
             if self.on_failure is not None:
-                self.on_failure(error)
+                self.on_failure(error, behaviour)
