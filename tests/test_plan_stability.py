@@ -162,6 +162,25 @@ def test_a_box_slides_along_the_wall_it_stands_against_whatever_its_reported_yaw
         assert clearance == pytest.approx(0.002, abs=5e-4), yaw_deg
 
 
+def test_a_box_in_a_doorway_below_the_wall_line_slides_under_the_wall_beside_it():
+    """against_wall-9001: the box stands in a 1.24 m doorway, 2 mm below the wall line and 10 cm from the
+    jamb's corner. Only obstacles nearer than the search clearance were stretched past, so the wall beside
+    the doorway did not count and the box "had" 10 cm: every target slid under that wall was unplaceable.
+    An obstacle the box passes nearer than the search clearance when slid along its line counts too."""
+    from shapely.geometry import box as rect
+
+    from namo_bt.planning.slide_clearance import slide_clearance
+
+    left = rect(0.0, 5.0, 4.0, 5.15)
+    right = rect(5.24, 5.0, 9.7, 5.15)                  # doorway x 4.0 .. 5.24
+    pose = Pose2(4.1 + 0.465, 5.0 - 0.002 - 0.617, 0.0)  # 0.93 x 1.234 box, 10 cm from the left jamb
+    clearance = slide_clearance(pose, (0.93, 1.234), [left, right], (0.0, 0.0, 9.7, 12.0), 0.05)
+    assert clearance == pytest.approx(0.002, abs=5e-4)
+    # a box well below the wall line keeps the search clearance: nothing is near, slid or not
+    low = Pose2(pose.x, pose.y - 0.3, 0.0)
+    assert slide_clearance(low, (0.93, 1.234), [left, right], (0.0, 0.0, 9.7, 12.0), 0.05) > 0.05
+
+
 def test_a_box_at_the_edge_of_a_route_corridor_is_outside_it():
     """paper-scene-5: o2's target just north of the hallway touches the route corridor's edge; turned by
     0.01 deg it overlapped it by 1e-5 m^2 and was rejected as still in the corridor. A box is in a corridor

@@ -30,7 +30,10 @@ CASES = [("doorway_tight", 3), ("wide_gap", 4), ("l_corridor", 5), ("against_wal
          ("against_wall", 4201),
          # failed before: the box is pushed along the wall it stands against, and a robot centred on its
          # 0.77 m face stands 8.7 cm from that wall, inside the 10 cm margin (see the wall-push test below)
-         ("against_wall", 5008)]
+         ("against_wall", 5008),
+         # failed before: the box stands inside the doorway, 2 mm below the wall line, 10 cm from the jamb;
+         # the wall it slides under was not near enough to count (see test_plan_stability)
+         ("against_wall", 9001)]
 
 
 def _overlap(a, b) -> float:

@@ -4,9 +4,10 @@ A box pressed against a wall (or standing in a doorway a few millimetres below t
 relocated only by sliding it along that wall, never farther from it than it starts. The relocation planner
 therefore lets a box end as near the obstacles as it starts; this module measures how near that is.
 
-For each obstacle (or side of the map) nearer than the search clearance, the box is also stretched along
-each of its axes: a slide that way passes the obstacle at the stretched strip's distance. A strip that runs
-into the obstacle is no slide past it, and says nothing.
+The box is also stretched along each of its axes: a slide that way passes an obstacle (or side of the map)
+at the stretched strip's distance. That distance counts for an obstacle nearer than the search clearance
+now, and for one the strip passes nearer than that (the wall beside a doorway the box stands in, a few
+millimetres below the wall line). A strip that runs into the obstacle is no slide past it, and says nothing.
 
 The strips are aligned with the obstacle's nearest edge when the box is within :data:`ALIGN_TOLERANCE` of
 being parallel to it. A box reported 0.05 deg off a wall it stands 2 mm from would otherwise run its
@@ -75,10 +76,12 @@ def slide_clearance(pose: Pose2, size: tuple[float, float], obstacles: Sequence[
     reach = 2.0 * max(x1 - x0, y1 - y0)
     length, width = size
     for p, gap in zip(others, list(gaps), strict=True):
-        if gap >= near:
-            continue
         aligned = Pose2(pose.x, pose.y, strip_yaw(pose.yaw, box, p))
         strips = (footprint_polygon(aligned, (length + reach, width), 0.0),
                   footprint_polygon(aligned, (length, width + reach), 0.0))
-        gaps.append(min((s.distance(p) for s in strips if not s.intersects(p)), default=FAR))
+        slide = min((s.distance(p) for s in strips if not s.intersects(p)), default=FAR)
+        # an obstacle near now, or one the box passes nearer than ``near`` when slid along its line (a box
+        # in a doorway 2 mm below the wall line slides under the wall beside it keeping those 2 mm)
+        if gap < near or slide < near:
+            gaps.append(slide)
     return max(0.0, min(gaps, default=FAR) - 1e-6)
