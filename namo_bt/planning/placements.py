@@ -178,10 +178,21 @@ def single_mode_curves(search: PushSearch, start: Pose2, modes: np.ndarray, max_
             curve.append(q)
         poses = np.array(curve)
         contact = np.array([compose_many(tuple(p), tab.contact[k][None, :])[0] for p in poses])
-        ok = search.box_free(poses) & search.robot_free(contact)
-        stop = int(np.argmin(ok)) if not ok.all() else len(ok)
-        out.append(poses[:stop])
+        out.append(poses[:_first_blocked(search, poses, contact)])
     return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+#: Curve steps checked at a time: most pushes are blocked within a metre, and the exact checks are the cost.
+CURVE_CHUNK = 16
+
+
+def _first_blocked(search: PushSearch, poses: np.ndarray, contact: np.ndarray) -> int:
+    """Index of the first step whose box pose or robot contact pose is blocked (len when none is)."""
+    for a in range(0, len(poses), CURVE_CHUNK):
+        ok = search.box_free(poses[a:a + CURVE_CHUNK]) & search.robot_free(contact[a:a + CURVE_CHUNK])
+        if not ok.all():
+            return a + int(np.argmin(ok))
+    return len(poses)
 
 
 def on_curves(poses: np.ndarray, curves: np.ndarray, pos_tol: float, yaw_tol: float,

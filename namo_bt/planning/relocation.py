@@ -548,7 +548,9 @@ def _search_targets(pl: _Planner, protect: Polygon | None, exclude_targets: Sequ
     if progress:
         progress(f"relocate {obstacle_id}: {tried} targets evaluated, {len(feasible)} feasible"
                  + (f" (best J_man {min(r.J_man for r in feasible):.2f})" if feasible else ""))
-    rejected = _placement_rejections(pl, gen, params.recorded_rejections) + rejected
+    if not feasible:
+        # why the nearest targets could not even be placed: only a failure is explained (Eq. 10's culprits)
+        rejected = _placement_rejections(pl, gen, params.recorded_rejections) + rejected
     feasible = rank_with_ties(feasible, [r.J_man for r in feasible], keys)
     bounded = bounded or any(r.kind == "over_cost_bound" for r in rejected)
     return RelocationResult(feasible[0] if feasible else None, rejected, tried, feasible, bounded,

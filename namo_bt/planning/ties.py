@@ -9,6 +9,7 @@ not move with the noise (a candidate's lattice index, a hypothesis's or path's i
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any, TypeVar
 
@@ -45,6 +46,10 @@ def cell_index(v, origin: float, res: float):
     borders, where a point 0.1 mm off would see the neighbouring cell (another heuristic value, another
     geodesic distance, another search); rounded first, it sees the same cell. Scalars give an int, arrays
     an int64 array (neither clipped to the raster)."""
+    if isinstance(v, float | int):
+        # the scalar path of the searches' inner loops: Python's round() rounds half to even as np.round
+        # does, so the cell is the same as the array path's, at a tenth of the cost
+        return math.floor((round(v / LOOKUP_SNAP) * LOOKUP_SNAP - origin) / res + 1e-9)
     snapped = np.round(np.asarray(v, dtype=float) / LOOKUP_SNAP) * LOOKUP_SNAP
     idx = np.floor((snapped - origin) / res + 1e-9).astype(np.int64)
     return int(idx) if idx.ndim == 0 else idx
