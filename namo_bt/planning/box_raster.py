@@ -13,12 +13,12 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 import shapely
 from scipy import fft
-from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from shapely.geometry import Polygon
 
 from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.cancel import CancelChecker, check_cancel
+from namo_bt.planning.grid import cell_graph
 
 
 class ObstacleRaster:
@@ -272,18 +272,6 @@ class RectCSpace:
 def geodesic_distance(free: np.ndarray, res: float, goal_ij: tuple[int, int]) -> np.ndarray:
     """8-connected shortest-path distance (m) from a goal cell over the ``free`` cells (inf elsewhere)."""
     ny, nx = free.shape
-    idx = np.arange(ny * nx).reshape(ny, nx)
-    rows, cols, w = [], [], []
-    for di, dj, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
-        a = idx[0:ny - di, max(0, -dj):nx - max(0, dj)]
-        b = idx[di:ny, max(0, dj):nx - max(0, -dj)] if dj >= 0 else idx[di:ny, 0:nx + dj]
-        fa = free[0:ny - di, max(0, -dj):nx - max(0, dj)]
-        fb = free[di:ny, max(0, dj):nx - max(0, -dj)] if dj >= 0 else free[di:ny, 0:nx + dj]
-        ok = fa & fb
-        rows.append(a[ok])
-        cols.append(b[ok])
-        w.append(np.full(int(ok.sum()), cost * res))
-    graph = csr_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(ny * nx, ny * nx))
     gi, gj = goal_ij
-    d = dijkstra(graph, directed=False, indices=[int(gi * nx + gj)])[0]
+    d = dijkstra(cell_graph(free, res), directed=True, indices=[int(gi * nx + gj)])[0]
     return d.reshape(ny, nx)

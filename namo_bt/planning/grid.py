@@ -238,6 +238,15 @@ class OccupancyGrid:
             self._dist = ndimage.distance_transform_edt(~self.padded) * self.resolution
         return self._dist
 
+    def prepare_distances(self, cancel: CancelChecker | None = None) -> None:
+        """Compute both distance fields now, polling ``cancel`` after each (one distance transform each,
+        tens of ms on a large map: a first footprint query would otherwise run both in one stretch)."""
+        check_cancel(cancel, "distance field")
+        _ = self.distance
+        check_cancel(cancel, "distance field")
+        _ = self.core_distance
+        check_cancel(cancel, "distance field")
+
     @property
     def core_distance(self) -> np.ndarray:
         """Padded distance (m) from each cell centre to the nearest cell surely inside an obstacle (the
@@ -551,21 +560,39 @@ def _cells_overlap_convex(verts: np.ndarray, cx: np.ndarray, cy: np.ndarray, h: 
     return hit
 
 
+#: Graph rows assembled between two polls of the cancel checker in :func:`cell_graph`.
+GRAPH_CHUNK = 65536
+#: The 8 neighbour offsets (row, column, step length in cells) in increasing flat-index order.
+_NEIGHBOURS = ((-1, -1, math.sqrt(2)), (-1, 0, 1.0), (-1, 1, math.sqrt(2)), (0, -1, 1.0), (0, 1, 1.0),
+               (1, -1, math.sqrt(2)), (1, 0, 1.0), (1, 1, math.sqrt(2)))
+
+
 def cell_graph(free: np.ndarray, cell: float, cancel: CancelChecker | None = None):
-    """Undirected 8-connected graph (scipy CSR, edge weight = metric step) over the True cells of ``free``,
-    indexed row-major; used for distance-to-goal fields (Hybrid A* heuristic, push-search geodesics).
-    ``cancel`` is polled between the edge directions and before the matrix is assembled (tens of ms each
-    on a 20 x 20 m map)."""
+    """8-connected graph (scipy CSR, edge weight = metric step) over the True cells of ``free``, indexed
+    row-major, with every edge stored both ways: search it with ``dijkstra(..., directed=True)``, which then
+    need not transpose it on every call (the distances are those of the undirected graph). Used for
+    distance-to-goal fields (Hybrid A* heuristic, push-search geodesics). The rows are written in order
+    (no sorting of edge lists); ``cancel`` is polled between the neighbour directions and before the matrix
+    is assembled."""
     ny, nx = free.shape
-    idx = np.arange(ny * nx).reshape(ny, nx)
-    rows, cols, w = [], [], []
-    for di, dj, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
+    n = ny * nx
+    pad = np.zeros((ny + 2, nx + 2), dtype=bool)
+    pad[1:-1, 1:-1] = free
+    ok = np.empty((ny, nx, len(_NEIGHBOURS)), dtype=bool)
+    for k, (di, dj, _) in enumerate(_NEIGHBOURS):
         check_cancel(cancel, "distance field")
-        r0, r1 = max(0, -di), ny - max(0, di)
-        c0, c1 = max(0, -dj), nx - max(0, dj)
-        ok = free[r0:r1, c0:c1] & free[r0 + di:r1 + di, c0 + dj:c1 + dj]
-        rows.append(idx[r0:r1, c0:c1][ok])
-        cols.append(idx[r0 + di:r1 + di, c0 + dj:c1 + dj][ok])
-        w.append(np.full(int(ok.sum()), cost * cell))
+        ok[:, :, k] = free & pad[1 + di:1 + di + ny, 1 + dj:1 + dj + nx]
+    flat = ok.reshape(n, len(_NEIGHBOURS))
     check_cancel(cancel, "distance field")
-    return csr_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(ny * nx, ny * nx))
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.count_nonzero(flat, axis=1), out=indptr[1:])
+    step = np.array([di * nx + dj for di, dj, _ in _NEIGHBOURS])
+    length = np.array([c * cell for _, _, c in _NEIGHBOURS])
+    indices, weights = [], []
+    for a in range(0, n, GRAPH_CHUNK):        # rows in blocks: tens of ms per million edges
+        check_cancel(cancel, "distance field")
+        part = flat[a:a + GRAPH_CHUNK]
+        indices.append((np.arange(a, a + len(part))[:, None] + step[None, :])[part])
+        weights.append(np.broadcast_to(length, part.shape)[part])
+    check_cancel(cancel, "distance field")
+    return csr_matrix((np.concatenate(weights), np.concatenate(indices), indptr), shape=(n, n))

@@ -181,7 +181,7 @@ class Heuristic:
             return
         passable[gi, gj] = True
         graph = cell_graph(passable, self.cell)
-        d = dijkstra(graph, directed=False, indices=gi * cx + gj)
+        d = dijkstra(graph, directed=True, indices=gi * cx + gj)
         self.dist = d.reshape(cy, cx)
         self.gx, self.gy = goal.x, goal.y
 

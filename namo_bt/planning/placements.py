@@ -36,6 +36,9 @@ from namo_bt.scene import OVERLAP_TOLERANCE, MovableBox
 
 #: Candidates placed per exact test between two polls of the cancel checker.
 CHUNK = 150
+#: Depth (m) past the core's edge that proves a corridor overlap above OVERLAP_TOLERANCE without its area:
+#: a quarter disc of this radius has 3.1e-6 m^2 (see :func:`placeable`).
+DEEP_TEST = 0.002
 
 
 @dataclass(frozen=True)
@@ -98,9 +101,18 @@ def placeable(poses: np.ndarray, box: MovableBox, exact: ExactObstacles, clearan
         shapely.prepare(protect)
         hit = shapely.intersects(protect, rects)
         if hit.any():
-            area = shapely.area(shapely.intersection(rects[hit], protect))
-            bad = idx[hit][area > OVERLAP_TOLERANCE]
-            ok[bad] = False
+            # a core that reaches DEEP_TEST m further in overlaps by more than OVERLAP_TOLERANCE (the corridor is
+            # a union of rectangles: a quarter disc of that radius round the point is inside it); only the
+            # cores at the corridor's edge need the (costly, the corridor has hundreds of vertices) area
+            ihl, ihw = hl - MARGIN_TOUCH - DEEP_TEST, hw - MARGIN_TOUCH - DEEP_TEST
+            deep = np.zeros(int(hit.sum()), dtype=bool)
+            if ihl > 0.0 and ihw > 0.0:
+                deep = shapely.intersects(protect, shapely.polygons(rectangle_corners(poses[idx[hit]], ihl, ihw)))
+            edge = np.flatnonzero(~deep)
+            if len(edge):
+                area = shapely.area(shapely.intersection(rects[hit][edge], protect))
+                deep[edge] = area > OVERLAP_TOLERANCE
+            ok[idx[hit][deep]] = False
     return ok
 
 

@@ -364,7 +364,7 @@ class PushSearch:
             if free[i, j]]
         out = np.full((ny, nx), np.inf)
         if sources:
-            d = dijkstra(self._geodesic_graph(), directed=False, indices=[i * nx + j for i, j in sources],
+            d = dijkstra(self._geodesic_graph(), directed=True, indices=[i * nx + j for i, j in sources],
                          min_only=True, limit=limit)
             out = d.reshape(ny, nx)
         out[gi, gj] = 0.0

@@ -127,6 +127,7 @@ class NavContext:
                max_expansions: int | None = None) -> NavResult:
         self.queries += 1
         fp, margin = world.robot.footprint, world.planner.safety_margin
+        grid.prepare_distances(self.cancel)
         # (an end inside the margin leaves along a relaxed motion that the disc check does not know)
         ends_keep_margin = grid.footprint_free(start, fp, margin) and grid.footprint_free(goal, fp, margin)
         if ends_keep_margin and not self.maybe_connected(grid, start, goal, min(fp) / 2.0 + margin):
