@@ -161,6 +161,7 @@ class RectCSpace:
         w = t + 2 * r
         self._fft_shape = (fft.next_fast_len(w + 2 * r, real=True), fft.next_fast_len(w + 2 * r, real=True))
         self._kernels: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._win_specs: dict[tuple[int, int], np.ndarray] = {}
         self._whole_spec: tuple | None = None
         #: the planning call's cancel checker (:mod:`namo_bt.planning.cancel`), polled between map builds
         self.cancel: CancelChecker | None = None
@@ -195,11 +196,8 @@ class RectCSpace:
         ny, nx = self.raster.ny, self.raster.nx
         b, rest = np.divmod(tiles, self._nty * self._ntx)
         ti, tj = np.divmod(rest, self._ntx)
-        w = t + 2 * r
-        wins = np.stack([self._occ[i * t:i * t + w, j * t:j * t + w] for i, j in zip(ti.tolist(), tj.tolist(),
-                                                                                       strict=True)])
         kern = np.stack([self._kernel(bb)[0] for bb in b.tolist()])
-        full = fft.irfft2(fft.rfft2(wins, s=self._fft_shape) * kern, s=self._fft_shape)
+        full = fft.irfft2(self._window_spectra(ti, tj) * kern, s=self._fft_shape)
         for k, (bb, i, j) in enumerate(zip(b.tolist(), ti.tolist(), tj.tolist(), strict=True)):
             i0, j0 = i * t, j * t
             h, wd = min(t, ny - i0), min(t, nx - j0)
@@ -209,6 +207,18 @@ class RectCSpace:
             m &= rows[i0:i0 + h, None]
             self._stack[bb, i0:i0 + h, j0:j0 + wd] = m
         self._built[tiles] = True
+
+    def _window_spectra(self, ti: np.ndarray, tj: np.ndarray) -> np.ndarray:
+        """Spectra of the occupancy windows of tiles (``ti``, ``tj``), each computed once: the maps of
+        other yaw bins at the same tile reuse it."""
+        t, w = self.TILE, self.TILE + 2 * self._r
+        cells = list(zip(ti.tolist(), tj.tolist(), strict=True))
+        new = list(dict.fromkeys(c for c in cells if c not in self._win_specs))
+        if new:
+            wins = np.stack([self._occ[i * t:i * t + w, j * t:j * t + w] for i, j in new])
+            for c, spec in zip(new, fft.rfft2(wins, s=self._fft_shape), strict=True):
+                self._win_specs[c] = spec
+        return np.stack([self._win_specs[c] for c in cells])
 
     def _build_whole(self, b: int) -> None:
         """Build every tile of bin ``b`` at once (one FFT of the whole map)."""
