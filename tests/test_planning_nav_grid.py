@@ -171,3 +171,37 @@ def test_bad_footprint_is_rejected():
     grid = OccupancyGrid.empty(BOUNDS)
     with pytest.raises(ValueError):
         grid.footprint_free(Pose2(1, 1, 0), (0.0, 0.5), 0.0)
+
+
+def test_the_cell_graph_holds_every_8_neighbour_step_between_free_cells_both_ways():
+    """cell_graph writes its rows in order (no edge sort) and stores each edge both ways, so that a
+    Dijkstra needs no transpose: its distances are the undirected 8-connected ones, checked here against a
+    plain Bellman-Ford relaxation on a small grid with walls."""
+    from scipy.sparse.csgraph import dijkstra
+
+    from namo_bt.planning.grid import cell_graph
+
+    rng = np.random.default_rng(3)
+    free = rng.random((15, 19)) > 0.3
+    g = cell_graph(free, 0.05)
+    assert (g != g.T).nnz == 0
+    ny, nx = free.shape
+    src = int(np.flatnonzero(free.ravel())[0])
+    ref = np.full(ny * nx, np.inf)
+    ref[src] = 0.0
+    steps = [(di, dj, 0.05 * math.hypot(di, dj)) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj]
+    for _ in range(ny * nx):
+        before = ref.copy()
+        for i in range(ny):
+            for j in range(nx):
+                if not free[i, j] or not math.isfinite(ref[i * nx + j]):
+                    continue
+                for di, dj, w in steps:
+                    a, b = i + di, j + dj
+                    if 0 <= a < ny and 0 <= b < nx and free[a, b]:
+                        ref[a * nx + b] = min(ref[a * nx + b], ref[i * nx + j] + w)
+        if np.array_equal(before, ref):
+            break
+    got = dijkstra(g, directed=True, indices=src)
+    assert np.allclose(got[np.isfinite(ref)], ref[np.isfinite(ref)], atol=1e-9)
+    assert np.array_equal(np.isfinite(got), np.isfinite(ref))
