@@ -12,6 +12,8 @@ its keys onto that dataclass's fields (SI units and radians, as in the code, unl
 ``search.coarse``,    the two Hybrid A* passes of every navigation query, the planner's and the skills'
 ``search.fine``       (:class:`~namo_bt.planning.hybrid_astar.SearchConfig`)
 ``navigation``        the planner's navigation queries (:class:`~namo_bt.planning.settings.NavigationParams`)
+``dependencies``      the effort of one dependency expansion
+                      (:class:`~namo_bt.planning.dependencies.ExpansionParams`)
 ``push_execution``    the pushing skills (:class:`~namo_bt.skills.push_config.PushConfig`, with the nested
                       ``mode_params``: :class:`~namo_bt.contact.ModeSelectionParams`)
 ``path_following``    the base's path follower (:class:`~namo_bt.skills.drive.FollowParams`): approach,
@@ -49,6 +51,7 @@ from typing import Any
 import yaml
 
 from namo_bt.errors import UserError
+from namo_bt.planning.dependencies import ExpansionParams
 from namo_bt.planning.hybrid_astar import COARSE, FINE
 from namo_bt.planning.navigation import PLANNERS
 from namo_bt.planning.push_search import PushSearchParams
@@ -62,7 +65,8 @@ from namo_bt.yaml_file import read_yaml_file
 EXAMPLE_FILE = Path(__file__).resolve().parent / "config_default.yaml"
 #: the ``--config`` option's help, the same on every command that takes it
 CONFIG_HELP = ("YAML file of tunables, namespaced planner, relocation, push_search, search, navigation, "
-               "push_execution, path_following, navigate (every key optional; defaults and documentation: "
+               "dependencies, push_execution, path_following, navigate (every key optional; defaults and "
+               "documentation: "
                "namo_bt/config_default.yaml)")
 
 
@@ -91,6 +95,8 @@ SECTIONS: tuple[Section, ...] = (
     Section("search.coarse", COARSE, doc="first Hybrid A* pass of every navigation query (planner and skills)"),
     Section("search.fine", FINE, doc="second pass, when the coarse one fails"),
     Section("navigation", NavigationParams(), doc="the planner's navigation queries"),
+    Section("dependencies", ExpansionParams(),
+            doc="the effort of one dependency expansion (a key blocker that cannot be relocated directly)"),
     Section("push_execution", PushConfig(),
             fixed={"contact": "--pusher", "async_planning": "the backend (inline when lock-step)",
                    "control_dt": "the backend's control period", "standoff": "push_search.standoff",
@@ -114,6 +120,8 @@ POSITIVE = frozenset({
     "search.*.lattice", "search.*.step", "search.*.heuristic_resolution", "search.*.heuristic_weight",
     "search.*.shot_every",
     "navigation.time_limit", "navigation.grid_resolution", "navigation.max_reference_paths",
+    "dependencies.max_hypotheses", "dependencies.aux_options", "dependencies.max_blocker_retries",
+    "dependencies.max_relocations",
     "push_execution.push_speed", "push_execution.min_push_speed", "push_execution.path_step",
     "push_execution.stall_time", "push_execution.contact_speed", "push_execution.contact_timeout",
     "push_execution.backoff_speed", "push_execution.backoff_timeout", "push_execution.retreat_timeout",
@@ -150,6 +158,10 @@ class NamoConfig:
     @property
     def relocation(self) -> RelocationParams:
         return replace(self.section("relocation"), push=self.push_search)
+
+    @property
+    def dependencies(self) -> ExpansionParams:
+        return self.section("dependencies")
 
     @property
     def planning(self) -> PlanningSettings:

@@ -68,6 +68,12 @@ navigation:  # the planner's navigation queries
   grid_resolution: 0.05  # occupancy grid cell size (m)
   max_reference_paths: 3  # reference paths (all movables removed) tried for NAMO hypotheses
 
+dependencies:  # the effort of one dependency expansion (a key blocker that cannot be relocated directly)
+  max_hypotheses: 6  # hypotheses verified, over all reasoners
+  aux_options: 2  # verified placements tried per auxiliary obstacle (depth first)
+  max_blocker_retries: 3  # relocations of the blocker itself per hypothesis
+  max_relocations: 8  # relocation searches per expansion, all hypotheses together
+
 push_execution:  # the pushing skills (stand-off and acceptance tolerances are push_search's)
   push_speed: 0.35  # nominal pad speed along the face normal while pushing
   min_push_speed: 0.05

@@ -261,7 +261,8 @@ class Mission:
         self.tree = tree
         self.source = make_world_source(c.perception, self.link, scene)
         self.planning = MissionPlanningService(planner=c.planner, seed=c.seed,
-                                               expander=default_expander() if c.dependency_expansion else None,
+                                               expander=default_expander(params=c.configuration.dependencies)
+                                               if c.dependency_expansion else None,
                                                prefer=c.hypothesis, reject=self._reject_input,
                                                pusher=c.plan_pusher or c.pusher,
                                                prune=c.hypothesis is None,

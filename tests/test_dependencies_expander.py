@@ -71,3 +71,29 @@ def test_manipulation_space_covers_the_robot_behind_each_face():
     # box half size 0.35 + TCP reach 0.62 + standoff 0.3 + half base length 0.45 + margin 0.1
     assert maxx - 4.0 == pytest.approx(1.82) and 2.0 - miny == pytest.approx(1.82)
     assert manipulation_space(scene(), "ghost") is None
+
+
+def test_an_expansion_spends_at_most_its_relocation_searches_and_says_so():
+    """willow_garage_multi_shape ran past 200 s inside one expansion (6 hypotheses, each up to 9 relocation
+    searches of a dozen candidates). The searches of one expansion are now budgeted
+    (ExpansionParams.max_relocations); progress names each hypothesis and its verdict."""
+    from namo_bt.planning.dependencies import ExpansionParams
+
+    calls: list[str] = []
+
+    def hopeless(world, obstacle_id, robot_pose, next_goal, **kwargs):
+        calls.append(obstacle_id)
+        return Result(None, o2_rejections())
+
+    messages: list[str] = []
+    expander = DependencyExpander(relocate=hopeless, params=ExpansionParams(max_relocations=3))
+    assert expander(scene(), "o2", Result(None, o2_rejections()), {"progress": messages.append}) is None
+    assert len(calls) == 3
+    assert any("hypothesis 1" in m and "move" in m for m in messages), messages
+    assert any("rejected" in m for m in messages), messages
+    spent = [a.reason for a in expander.attempts if "budget" in (a.reason or "")]
+    assert spent or any("spent" in m for m in messages), (expander.attempts, messages)
+    # the next expansion (another blocker's failure) has its own budget
+    calls.clear()
+    expander(scene(), "o2", Result(None, o2_rejections()), None)
+    assert len(calls) == 3

@@ -60,7 +60,7 @@ def main() -> None:
         walls, cpus, plan = [], [], None
         for _ in range(args.plan_repeats):
             w0, c0 = time.perf_counter(), time.process_time()
-            plan = plan_namo(scene, expander=build_expander(disabled=False), settings=config.planning)
+            plan = plan_namo(scene, expander=build_expander(False, config.dependencies), settings=config.planning)
             walls.append(time.perf_counter() - w0)
             cpus.append(time.process_time() - c0)
         hyps = []

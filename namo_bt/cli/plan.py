@@ -38,9 +38,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     dependencies.add_llm_arguments(parser)
 
 
-def build_expander(disabled: bool) -> dependencies.DependencyExpander | None:
+def build_expander(disabled: bool, params: dependencies.ExpansionParams | None = None
+                   ) -> dependencies.DependencyExpander | None:
     """The default dependency expander (offline reasoner, LLM first when ``NAMO_LLM_*`` is set)."""
-    return None if disabled else dependencies.default_expander()
+    return None if disabled else dependencies.default_expander(params=params)
 
 
 def _check_writable(path: str | None, what: str) -> None:
@@ -63,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"[plan] {msg}", file=sys.stderr, flush=True)
 
-    expander = dependencies.expander_from_args(args)
+    expander = dependencies.expander_from_args(args, config.dependencies)
     try:
         plan = plan_namo(scene, planner=args.planner, seed=args.seed, expander=expander, progress=progress,
                          pusher=args.pusher, prune=not args.no_prune, settings=config.planning)

@@ -39,6 +39,25 @@ DEFAULT_STANDOFF = 0.3
 _ROBOT_AFTER_NAMES = ("robot_after", "robot_end", "robot_final", "final_robot_pose", "robot_pose_after")
 
 
+class BudgetExhausted(Exception):
+    """The expansion in progress has spent its relocation searches (ExpansionParams.max_relocations)."""
+
+
+def _short(reason: str | None, limit: int = 160) -> str:
+    text = reason or "no verified relocation sequence"
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
+@dataclass(frozen=True)
+class ExpansionParams:
+    """The effort one dependency expansion (one blocker's failure) may spend."""
+
+    max_hypotheses: int = 6          # hypotheses verified, over all reasoners
+    aux_options: int = 2             # verified placements tried per auxiliary obstacle (depth first)
+    max_blocker_retries: int = 3     # relocations of the blocker itself per hypothesis
+    max_relocations: int = 8         # relocation searches per expansion, all hypotheses together
+
+
 @dataclass
 class DependencyExpansion:
     """A verified expansion: auxiliary relocations (execution order) and the world after them."""
@@ -109,12 +128,12 @@ class DependencyExpander:
     """
 
     def __init__(self, reasoners: Sequence[Reasoner] | None = None, *, relocate: RelocateFn | None = None,
-                 max_hypotheses: int = 6, aux_options: int = 2, max_blocker_retries: int = 3):
+                 params: ExpansionParams | None = None):
         self.reasoners: list[Reasoner] = list(reasoners) if reasoners else [GeometricReasoner()]
-        self.relocate = relocate or _default_relocate
-        self.max_hypotheses = max_hypotheses
-        self.aux_options = aux_options
-        self.max_blocker_retries = max_blocker_retries
+        self._relocate = relocate or _default_relocate
+        self.params = params or ExpansionParams()
+        #: relocation searches left to the expansion in progress (see ExpansionParams.max_relocations)
+        self._relocations_left = self.params.max_relocations
         self.attempts: list[ExpansionAttempt] = []
         self.contexts: list[FailureContext] = []
 
@@ -138,6 +157,14 @@ class DependencyExpander:
             if callable(closer):
                 closer()
 
+    def relocate(self, world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal: Pose2, **kwargs: Any) -> Any:
+        """One relocation search of the expansion, counted against its budget."""
+        if self._relocations_left <= 0:
+            raise BudgetExhausted(f"relocation budget of the expansion exhausted "
+                                  f"({self.params.max_relocations} relocation searches)")
+        self._relocations_left -= 1
+        return self._relocate(world, obstacle_id, robot_pose, next_goal, **kwargs)
+
     # --- the expansion ---------------------------------------------------------------------------------
     def __call__(self, world: Scene, blocker_id: str, relocation_result: Any,
                  context: Any = None) -> DependencyExpansion | None:
@@ -156,10 +183,14 @@ class DependencyExpander:
         x_fail = build_failure_context(world, blocker_id, getattr(relocation_result, "rejected", []) or [],
                                        key_blockers=key_blockers, robot_pose=robot_pose)
         self.contexts.append(x_fail)
+        progress: Callable[[str], None] = _get(context, "progress") or (lambda _msg: None)
+        self._relocations_left = self.params.max_relocations
         rejected: list[str] = []
         tried: set[tuple[str, ...]] = set()
         cancel = getattr(extra.get("nav"), "cancel", None)    # the planning call's cancel checker
         for reasoner in self.reasoners:
+            if self._relocations_left <= 0:
+                break
             check_cancel(cancel, "dependency expansion")
             try:
                 reply = reasoner.propose(x_fail)
@@ -178,11 +209,22 @@ class DependencyExpander:
                 log.warning("dependency expansion: %s", msg)
                 rejected.append(msg)
             for hyp in reply.hypotheses:
-                if hyp.auxiliary in tried or len(tried) >= self.max_hypotheses:
+                if hyp.auxiliary in tried or len(tried) >= self.params.max_hypotheses:
                     continue
+                if self._relocations_left <= 0:
+                    msg = (f"{hyp.source}: hypothesis {list(hyp.auxiliary)} for {blocker_id} not tried: the "
+                           f"expansion's {self.params.max_relocations} relocation searches are spent")
+                    rejected.append(msg)
+                    progress(f"dependency expansion for {blocker_id}: budget of {self.params.max_relocations} "
+                             "relocation searches spent")
+                    break
                 tried.add(hyp.auxiliary)
                 check_cancel(cancel, "dependency expansion")
+                progress(f"dependency expansion for {blocker_id}: hypothesis {len(tried)} from {hyp.source}: "
+                         f"move {', '.join(hyp.auxiliary)} first")
                 expansion, reason = self._verify(world, hyp, robot_pose, next_goal, extra)
+                progress(f"dependency expansion for {blocker_id}: hypothesis {len(tried)} "
+                         + ("verified" if expansion is not None else f"rejected ({_short(reason)})"))
                 self.attempts.append(ExpansionAttempt(blocker_id, hyp.auxiliary, hyp.source, reason))
                 if expansion is not None:
                     log.info("dependency expansion: accepted %s < %s from %s", ",".join(hyp.auxiliary),
@@ -204,7 +246,7 @@ class DependencyExpander:
         stay closer. Up to ``aux_options`` verified placements per auxiliary are tried, depth first.
         """
         keep_out = manipulation_space(world, hyp.blocker, extra)
-        budget = {"retries": self.max_blocker_retries}
+        budget = {"retries": self.params.max_blocker_retries}
         reasons: list[str] = []
         found = self._place(world, hyp, 0, robot_pose, robot_pose, next_goal, extra, keep_out, [], budget, reasons)
         if found is not None:
@@ -226,6 +268,9 @@ class DependencyExpander:
             # the blocker retry verifies the rest.
             try:
                 result = self.relocate(world, aux, pose, home, **kwargs)
+            except BudgetExhausted as exc:
+                reasons.append(str(exc))
+                return options
             except Exception as exc:
                 reasons.append(f"relocation planner failed on {aux}: {type(exc).__name__}: {exc}")
                 return options
@@ -238,7 +283,7 @@ class DependencyExpander:
             if options:
                 break
             reasons.append(f"auxiliary {aux} cannot be relocated ({_failure_summary(result)})")
-        return options[: self.aux_options]
+        return options[: self.params.aux_options]
 
     def _place(self, world: Scene, hyp: DependencyHypothesis, k: int, pose: Pose2, home: Pose2, next_goal: Pose2,
                extra: dict[str, Any], keep_out: Polygon | None, done: list[Any], budget: dict[str, int],
@@ -250,6 +295,9 @@ class DependencyExpander:
             budget["retries"] -= 1
             try:
                 result = self.relocate(world, hyp.blocker, pose, next_goal, **extra)
+            except BudgetExhausted as exc:
+                reasons.append(str(exc))
+                return None
             except Exception as exc:
                 reasons.append(f"relocation planner failed on {hyp.blocker}: {type(exc).__name__}: {exc}")
                 return None
@@ -293,7 +341,7 @@ def manipulation_space(world: Scene, obstacle_id: str, relocation_kwargs: Mappin
 # ======================================================================================================
 
 def default_expander(llm: LLMConfig | None = None, *, use_env: bool = True, max_llm_calls: int = 8,
-                     relocate: RelocateFn | None = None) -> DependencyExpander:
+                     relocate: RelocateFn | None = None, params: ExpansionParams | None = None) -> DependencyExpander:
     """The expander ``namo-bt plan`` uses: LLM first when configured (``llm`` or ``NAMO_LLM_*``), then the
     offline geometric reasoner. Without configuration it is fully offline and deterministic."""
     if llm is None and use_env:
@@ -302,7 +350,7 @@ def default_expander(llm: LLMConfig | None = None, *, use_env: bool = True, max_
     if llm is not None:
         reasoners.append(CachedReasoner(OpenAIReasoner(llm), max_calls=max_llm_calls))
     reasoners.append(GeometricReasoner())
-    return DependencyExpander(reasoners, relocate=relocate)
+    return DependencyExpander(reasoners, relocate=relocate, params=params)
 
 
 def add_llm_arguments(parser: argparse.ArgumentParser) -> None:
@@ -323,11 +371,12 @@ def add_llm_arguments(parser: argparse.ArgumentParser) -> None:
                    help="request response_format=json_object (env NAMO_LLM_JSON_MODE)")
 
 
-def expander_from_args(args: argparse.Namespace) -> DependencyExpander | None:
+def expander_from_args(args: argparse.Namespace, params: ExpansionParams | None = None) -> DependencyExpander | None:
     """The expander for parsed CLI options (None with ``--no-dependency-expansion``)."""
     if getattr(args, "no_dependency_expansion", False):
         return None
     llm = LLMConfig.from_env(base_url=getattr(args, "llm_base_url", None), model=getattr(args, "llm_model", None),
                              api_key=getattr(args, "llm_api_key", None), timeout_s=getattr(args, "llm_timeout", None),
                              json_mode=getattr(args, "llm_json_mode", None))
-    return default_expander(llm, use_env=False, max_llm_calls=getattr(args, "llm_max_calls", 8) or 8)
+    return default_expander(llm, use_env=False, max_llm_calls=getattr(args, "llm_max_calls", 8) or 8,
+                            params=params)

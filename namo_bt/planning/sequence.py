@@ -13,7 +13,8 @@ When a blocker cannot be relocated directly and an ``expander`` is given, it is 
 ``expander(world, blocker_id, relocation_result, context)`` where ``relocation_result`` is the failed
 :class:`~namo_bt.planning.relocation.RelocationResult` (its ``rejected`` list names the culprits) and
 ``context`` is a dict with ``robot_pose`` (robot pose before this blocker), ``next_goal`` (the robot goal),
-``key_blockers`` (the blockers, in order), ``reference_path`` (list of Pose2) and ``relocation_kwargs``
+``key_blockers`` (the blockers, in order), ``reference_path`` (list of Pose2), ``progress`` (the planning
+call's progress callback or None) and ``relocation_kwargs``
 (keyword arguments to pass on to ``plan_relocation``: ``protect``, ``ignore``, ``params``, ``nav``). It
 returns ``None`` (no verified expansion) or an object with ``auxiliary_relocations`` (list of verified
 Relocation, execution order), ``world`` (the Scene after them), ``dependencies`` (list of ``(o_j, o_i)``
@@ -223,7 +224,8 @@ class BlockerSequencer:
             self.progress(f"relocate {oid}: direct relocation failed; dependency expansion")
         goal = self.scene.robot.goal
         context = {"robot_pose": robot, "next_goal": goal, "key_blockers": list(self.blockers),
-                   "reference_path": list(self.reference_path), "relocation_kwargs": kwargs}
+                   "reference_path": list(self.reference_path), "relocation_kwargs": kwargs,
+                   "progress": self.progress}
         exp = self.expander(world, oid, res, context)
         check_cancel(self.nav.cancel, "dependency expansion")
         if exp is None:
