@@ -134,6 +134,8 @@ class DependencyExpander:
         self.params = params or ExpansionParams()
         #: relocation searches left to the expansion in progress (see ExpansionParams.max_relocations)
         self._relocations_left = self.params.max_relocations
+        #: the planning call's progress callback during an expansion (None outside one)
+        self._progress: Callable[[str], None] | None = None
         self.attempts: list[ExpansionAttempt] = []
         self.contexts: list[FailureContext] = []
 
@@ -163,6 +165,8 @@ class DependencyExpander:
             raise BudgetExhausted(f"relocation budget of the expansion exhausted "
                                   f"({self.params.max_relocations} relocation searches)")
         self._relocations_left -= 1
+        if self._progress is not None and "progress" not in kwargs:
+            kwargs["progress"] = self._progress      # a relocation search takes seconds: show it working
         return self._relocate(world, obstacle_id, robot_pose, next_goal, **kwargs)
 
     # --- the expansion ---------------------------------------------------------------------------------
@@ -183,7 +187,8 @@ class DependencyExpander:
         x_fail = build_failure_context(world, blocker_id, getattr(relocation_result, "rejected", []) or [],
                                        key_blockers=key_blockers, robot_pose=robot_pose)
         self.contexts.append(x_fail)
-        progress: Callable[[str], None] = _get(context, "progress") or (lambda _msg: None)
+        self._progress = _get(context, "progress")
+        progress: Callable[[str], None] = self._progress or (lambda _msg: None)
         self._relocations_left = self.params.max_relocations
         rejected: list[str] = []
         tried: set[tuple[str, ...]] = set()
