@@ -42,6 +42,10 @@ class NavigateParams:
     progress_time: float = 30.0      # ... within this much sim time (moving but getting nowhere)
 
 
+#: A pivot (see PathFollower.pivots) counts as reached within this distance (m).
+PIVOT_REACHED = 0.05
+
+
 @dataclass
 class FollowStep:
     """One follower output: track speeds, and whether the path end is reached."""
@@ -62,6 +66,8 @@ class PathFollower:
             raise ValueError("PathFollower needs at least one pose")
         self.path = _drop_in_place_turns(list(path))
         self.params = params or FollowParams()
+        #: poses the base must reach before looking past them (turns on the spot, changes of direction)
+        self.pivots = _pivots(self.path, self.params.turn_in_place)
         self.geometry = geometry
         self.index = 0
         self._stall_ref: Pose2 | None = None
@@ -94,6 +100,20 @@ class PathFollower:
                 return dx * math.cos(a.yaw) + dy * math.sin(a.yaw) < 0.0
         return False
 
+    def _lookahead_target(self, base: Pose2) -> Pose2:
+        """First pose at least ``lookahead`` away, never past the next pivot the base has not reached: a
+        look-ahead across a turn on the spot cuts the corner, and a base that must back away from a wall
+        before it turns would turn against the wall instead (and wobble there)."""
+        stop = len(self.path) - 1
+        for k in self.pivots:
+            if k > self.index or (k == self.index and base.distance_to(self.path[k]) > PIVOT_REACHED):
+                stop = k
+                break
+        for j in range(self.index, stop + 1):
+            if base.distance_to(self.path[j]) >= self.params.lookahead:
+                return self.path[j]
+        return self.path[stop]
+
     def stalled(self, now: float, base: Pose2) -> bool:
         """True when the base has moved less than 2 cm and turned less than 3 deg for ``stall_time`` s."""
         ref = self._stall_ref
@@ -122,12 +142,7 @@ class PathFollower:
             w = math.copysign(max(abs(w), 0.15), w)
             left, right = self._tracks(0.0, w)
             return FollowStep(left, right, False, dist_end)
-        # look-ahead point: first pose at least `lookahead` away, else the goal
-        target = goal
-        for j in range(self.index, len(self.path)):
-            if base.distance_to(self.path[j]) >= p.lookahead:
-                target = self.path[j]
-                break
+        target = self._lookahead_target(base)
         reverse = self._segment_reversed(self.index)
         heading = base.yaw + (math.pi if reverse else 0.0)
         ang = wrap_angle(math.atan2(target.y - base.y, target.x - base.x) - heading)
@@ -143,6 +158,20 @@ class PathFollower:
         v = -speed if reverse else speed
         left, right = self._tracks(v, w)
         return FollowStep(left, right, False, dist_end)
+
+
+def _pivots(path: list[Pose2], turn: float) -> list[int]:
+    """Indices of the poses where the path turns on the spot by at least ``turn`` (rad) or changes
+    between driving forwards and backwards."""
+    out = []
+    for i in range(1, len(path) - 1):
+        a, b, c = path[i - 1], path[i], path[i + 1]
+        before = math.atan2(b.y - a.y, b.x - a.x)
+        after = math.atan2(c.y - b.y, c.x - b.x)
+        reverses = math.cos(before - a.yaw) * math.cos(after - b.yaw) < 0.0
+        if abs(wrap_angle(b.yaw - a.yaw)) >= turn or reverses:
+            out.append(i)
+    return out
 
 
 def _drop_in_place_turns(path: list[Pose2]) -> list[Pose2]:

@@ -53,3 +53,29 @@ def test_reports_a_stall_when_the_base_does_not_move():
     assert not follower.stalled(0.0, stuck)
     assert not follower.stalled(follower.params.stall_time - 0.1, stuck)
     assert follower.stalled(follower.params.stall_time + 0.1, stuck)
+
+
+def test_backs_away_the_whole_planned_leg_before_turning_on_the_spot():
+    """against_wall-10005: the base stands facing a wall 2 cm away; its path backs 25 cm away, turns on the
+    spot and drives off along the wall. The look-ahead (30 cm) reached past the turn, so the base turned at
+    once, with its corners against the wall, and wobbled there for 120 s. It must not look past a pivot it
+    has not reached: the base is 25 cm from the wall when it starts to turn."""
+    wall_y = 5.41
+    start = Pose2(4.88, 5.88, -math.pi / 2)                  # front 2 cm from the wall below it
+    back = [Pose2(4.88, 5.88 + 0.05 * k, -math.pi / 2) for k in range(6)]            # reverse 25 cm
+    turn = Pose2(4.88, 6.13, math.pi)                         # the turn on the spot, merged
+    away = [Pose2(4.88 - 0.1 * k, 6.13, math.pi) for k in range(1, 15)]
+    follower = PathFollower([*back, turn, *away])
+    assert follower.pivots, "the turn on the spot is a pivot"
+    pose, least = start, math.inf
+    for _ in range(round(30.0 / 0.02)):
+        step = follower.command(pose)
+        if step.done:
+            break
+        v, w = twist_from_tracks(step.left, step.right)
+        turning = abs(w) > 0.3 and abs(v) < 0.05
+        if turning:
+            least = min(least, pose.y - wall_y)
+        pose = integrate_unicycle(pose, v, w, 0.02)
+    assert step.done
+    assert least > 0.2, f"turned on the spot {least:.2f} m from the wall"
