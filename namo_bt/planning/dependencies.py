@@ -5,7 +5,9 @@ It condenses the rejected candidates into X_fail, asks the reasoners in turn (an
 then the offline geometric reasoner) for auxiliary obstacles A_i and precedences o_j < o_i, and verifies each
 hypothesis with the deterministic relocation planner: every auxiliary obstacle is relocated in order (the
 world is updated after each), then the blocker itself must become relocatable. The first verified hypothesis
-is returned; every rejected one is logged with its reason. Nothing unverified is ever returned, and no
+is returned; every rejected one is logged with its reason. One expansion spends at most
+``ExpansionParams.max_relocations`` relocation searches over all its hypotheses, and reports each hypothesis
+through the planning call's progress callback. Nothing unverified is ever returned, and no
 provider failure propagates; a cancellation of the planning call (the ``cancel`` checker of the ``nav``
 context in ``relocation_kwargs``) does, between reasoner calls and inside every verification.
 """
@@ -197,23 +199,7 @@ class DependencyExpander:
             if self._relocations_left <= 0:
                 break
             check_cancel(cancel, "dependency expansion")
-            try:
-                reply = reasoner.propose(x_fail)
-            except ReasonerError as exc:
-                msg = f"{reasoner.name}: no proposal for {blocker_id}: {exc}"
-                log.warning("dependency expansion: %s", msg)
-                rejected.append(msg)
-                continue
-            except Exception as exc:  # never let a reasoner crash planning
-                msg = f"{reasoner.name}: failed for {blocker_id}: {type(exc).__name__}: {exc}"
-                log.warning("dependency expansion: %s", msg)
-                rejected.append(msg)
-                continue
-            for reason in reply.rejected:
-                msg = f"{reasoner.name}: rejected reply part for {blocker_id}: {reason}"
-                log.warning("dependency expansion: %s", msg)
-                rejected.append(msg)
-            for hyp in reply.hypotheses:
+            for hyp in self._proposals(reasoner, x_fail, blocker_id, rejected):
                 if hyp.auxiliary in tried or len(tried) >= self.params.max_hypotheses:
                     continue
                 if self._relocations_left <= 0:
@@ -241,6 +227,28 @@ class DependencyExpander:
                 rejected.append(msg)
         log.info("dependency expansion: no verified hypothesis for %s (%d rejected)", blocker_id, len(rejected))
         return None
+
+    @staticmethod
+    def _proposals(reasoner: Reasoner, x_fail: FailureContext, blocker_id: str, rejected: list[str]
+                   ) -> list[DependencyHypothesis]:
+        """The reasoner's hypotheses for X_fail; what it could not give or got wrong goes to ``rejected``."""
+        try:
+            reply = reasoner.propose(x_fail)
+        except ReasonerError as exc:
+            msg = f"{reasoner.name}: no proposal for {blocker_id}: {exc}"
+            log.warning("dependency expansion: %s", msg)
+            rejected.append(msg)
+            return []
+        except Exception as exc:  # never let a reasoner crash planning
+            msg = f"{reasoner.name}: failed for {blocker_id}: {type(exc).__name__}: {exc}"
+            log.warning("dependency expansion: %s", msg)
+            rejected.append(msg)
+            return []
+        for reason in reply.rejected:
+            msg = f"{reasoner.name}: rejected reply part for {blocker_id}: {reason}"
+            log.warning("dependency expansion: %s", msg)
+            rejected.append(msg)
+        return list(reply.hypotheses)
 
     def _verify(self, world: Scene, hyp: DependencyHypothesis, robot_pose: Pose2, next_goal: Pose2,
                 extra: dict[str, Any]) -> tuple[DependencyExpansion | None, str | None]:
