@@ -210,10 +210,14 @@ class Ros2Client:
             missing.append(f"joint states with {', '.join(rf.arm_joints)}")
         if self.tf.lookup(rf.world_frame, rf.tcp_frame) is None:
             missing.append(f"TF from {rf.world_frame} to {rf.tcp_frame}")
+        if self.box_ids and not self._boxes:
+            # the skills read every box's pose from the first tick: a mission must not start before them
+            missing.append(f"box poses on {rf.boxes.name} for {', '.join(self.box_ids)}")
         return missing
 
     def require_backend(self, timeout: float = 5.0) -> BackendInfo:
-        """Wait for the robot: its odometry publisher, odometry, joint states and the pusher pad's TF."""
+        """Wait for the robot: its odometry publisher, odometry, joint states, the pusher pad's TF and the
+        box poses."""
         deadline = time.monotonic() + timeout
         while self._missing() and time.monotonic() < deadline:
             with self._lock:
