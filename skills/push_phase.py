@@ -248,11 +248,15 @@ class PushPhase:
         is now (not the pursuit point's, which on a tight turn lies far ahead), stage 2 (d_s = inf) turns
         it back onto the plan's heading profile: stage 1 alone circles round a pursuit point beside a
         tight planned turn."""
-        if self.planned:
-            local_yaw = self._local_heading(box)
-            if abs(wrap_angle(local_yaw - box.yaw)) > self.task.config.segment_yaw_tolerance:
-                return Pose2(target.x, target.y, local_yaw), replace(self.params, d_s=math.inf)
+        if self._off_heading(box):
+            return Pose2(target.x, target.y, self._local_heading(box)), replace(self.params, d_s=math.inf)
         return target, replace(self.params, d_s=0.0)
+
+    def _off_heading(self, box: Pose2) -> bool:
+        """On a planned segment: is the box heading more than ``segment_yaw_tolerance`` off the planned
+        heading where the box is now?"""
+        return self.planned and abs(wrap_angle(self._local_heading(box) - box.yaw)) > \
+            self.task.config.segment_yaw_tolerance
 
     def _steer(self, obs: Observation, box: Pose2, final_dec: ModeDecision) -> PhaseTick:
         """Choose the mode toward the pursuit target (switch, slide or keep) and push on."""
@@ -261,6 +265,11 @@ class PushPhase:
         target = push_target(task, self.path, box, self.index)
         if target is self.path[-1]:
             ref, params, dec = target, self._end_params(), final_dec
+            if self._off_heading(box):
+                # the heading profile bounds the last leg too: aiming stage 1 at the final point from a
+                # box pushed a few cm sideways turns it ever further (d_s = inf: regulate the final yaw)
+                params = replace(params, d_s=math.inf)
+                dec = self._select(box, ref, params)
         else:
             ref, params = self._reference(box, target)
             dec = self._select(box, ref, params)

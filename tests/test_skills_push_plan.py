@@ -115,3 +115,19 @@ def test_approach_falls_back_to_another_anchor_when_the_chosen_pre_contact_pose_
     assert any("approach back/C: no path" in line for line in t.log), t.log
     assert phase.mode == ContactMode("back", "L") and phase.follower is not None
     assert abs(phase.goal.y - 3.18) < 1e-6                       # the L anchor's pre-contact pose
+
+
+def test_the_planned_heading_bounds_the_box_on_the_last_leg_too():
+    # the box is within line_lookahead of the final pose (the pursuit point is the target itself) and 15 deg
+    # clockwise off the planned heading; aiming at the point alone keeps the centre anchor (the target lies
+    # only 5 deg off the pushing direction) and the heading error grows, as in goal_covered-10009 where an
+    # over-turned box ended against a wall. Past segment_yaw_tolerance the final yaw is regulated too: the
+    # right anchor turns the box back counter-clockwise.
+    path = [Pose2(3.0 + 0.3 * k, 3.0, 0.0) for k in range(1, 5)]
+    segment = face_segments(path, [ContactMode("back", "C")] * 4)[0]
+    phase = PushPhase(task(), segment, ContactMode("back", "C"), start=Pose2(3.0, 3.0, 0.0))
+    box = Pose2(3.75, 3.08, math.radians(-15.0))
+    base = box.compose(-1.0, 0.0)
+    out = phase.tick(observation(Pose2(base.x, base.y, box.yaw), box))
+    assert out.status != Status.FAILURE
+    assert phase.mode == ContactMode("back", "R")
