@@ -13,11 +13,11 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 import shapely
 from scipy import fft
-from scipy.sparse.csgraph import dijkstra
 from shapely.geometry import Polygon
 
 from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.cancel import CancelChecker, check_cancel
+from namo_bt.planning.geodesic import shortest_distances
 from namo_bt.planning.grid import cell_graph
 
 
@@ -283,5 +283,5 @@ def geodesic_distance(free: np.ndarray, res: float, goal_ij: tuple[int, int]) ->
     """8-connected shortest-path distance (m) from a goal cell over the ``free`` cells (inf elsewhere)."""
     ny, nx = free.shape
     gi, gj = goal_ij
-    d = dijkstra(cell_graph(free, res), directed=True, indices=[int(gi * nx + gj)])[0]
+    d = shortest_distances(cell_graph(free, res), int(gi * nx + gj))
     return d.reshape(ny, nx)

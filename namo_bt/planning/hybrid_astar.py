@@ -35,10 +35,10 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.sparse.csgraph import dijkstra
 
 from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.cancel import CancelChecker, check_cancel
+from namo_bt.planning.geodesic import shortest_distances
 from namo_bt.planning.grid import MAX_ROT_STEP, OccupancyGrid, cell_graph, centre_connected
 from namo_bt.planning.pose_space import pose_space_connected
 from namo_bt.planning.ties import cell_index
@@ -163,7 +163,8 @@ def straight_samples(x0: float, y0: float, x1: float, y1: float, yaw: float) -> 
 class Heuristic:
     """Coarse 2-D distance-to-goal field over cells that can hold the footprint's centre."""
 
-    def __init__(self, grid: OccupancyGrid, goal: Pose2, minor_half: float, resolution: float):
+    def __init__(self, grid: OccupancyGrid, goal: Pose2, minor_half: float, resolution: float,
+                 cancel: CancelChecker | None = None):
         res = grid.resolution
         self.f = max(1, round(resolution / res))
         self.cell = self.f * res
@@ -181,7 +182,7 @@ class Heuristic:
             return
         passable[gi, gj] = True
         graph = cell_graph(passable, self.cell)
-        d = dijkstra(graph, directed=True, indices=gi * cx + gj)
+        d = shortest_distances(graph, gi * cx + gj, cancel=cancel, where="Hybrid A* heuristic")
         self.dist = d.reshape(cy, cx)
         self.gx, self.gy = goal.x, goal.y
 
@@ -200,12 +201,14 @@ class Heuristic:
         return float(d)
 
 
-def heuristic_for(grid: OccupancyGrid, goal: Pose2, minor_half: float, resolution: float) -> Heuristic:
-    """Cached :class:`Heuristic` (grids are reused across many queries to the same goal)."""
+def heuristic_for(grid: OccupancyGrid, goal: Pose2, minor_half: float, resolution: float,
+                  cancel: CancelChecker | None = None) -> Heuristic:
+    """Cached :class:`Heuristic` (grids are reused across many queries to the same goal); a cancelled
+    build caches nothing."""
     key = ("heuristic", round(goal.x, 6), round(goal.y, 6), round(minor_half, 6), round(resolution, 6))
     h = grid.cache.get(key)
     if h is None:
-        h = grid.cache[key] = Heuristic(grid, goal, minor_half, resolution)
+        h = grid.cache[key] = Heuristic(grid, goal, minor_half, resolution, cancel)
     return h
 
 
@@ -389,8 +392,7 @@ class HybridAStar:
         """Run one pass; returns (status, vertex poses, motion samples between vertices)."""
         start, goal = self.start, self.goal
         self.rotation_cost = cfg.rotation_cost
-        heur = heuristic_for(self.grid, goal, self.minor, cfg.heuristic_resolution)
-        check_cancel(self.cancel, "Hybrid A*")          # the heuristic's Dijkstra is one long call
+        heur = heuristic_for(self.grid, goal, self.minor, cfg.heuristic_resolution, self.cancel)
         h0 = heur(start.x, start.y)
         if not math.isfinite(h0):
             return "no_path", [], []

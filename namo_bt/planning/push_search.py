@@ -20,12 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
-from scipy.sparse.csgraph import dijkstra
 
 from namo_bt.contact import FACES, ContactMode, sticking_motion
 from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.box_raster import ObstacleRaster, RectCSpace
 from namo_bt.planning.cancel import CancelChecker, check_cancel
+from namo_bt.planning.geodesic import shortest_distances
 from namo_bt.planning.grid import OccupancyGrid, cell_graph
 from namo_bt.planning.ties import cell_index
 from namo_bt.pushers import LCR, Pusher
@@ -59,8 +59,9 @@ GEODESIC_LIMIT_FACTOR = 3.0
 GEODESIC_LIMIT_PAD = 2.0
 #: Radius (m) around a failed switch in which the same switch is not tried again.
 BAN_RADIUS = 0.35
-#: Expansions between two polls of the caller's cancel checker (an expansion costs ~0.2-1 ms).
-CANCEL_CHECK_EVERY = 8
+#: Expansions between two polls of the caller's cancel checker: every one (an expansion costs ~0.2-10 ms near
+#: obstacles on a large map; a poll ~0.1 µs).
+CANCEL_CHECK_EVERY = 1
 
 
 @dataclass(frozen=True)
@@ -364,8 +365,8 @@ class PushSearch:
             if free[i, j]]
         out = np.full((ny, nx), np.inf)
         if sources:
-            d = dijkstra(self._geodesic_graph(), directed=True, indices=[i * nx + j for i, j in sources],
-                         min_only=True, limit=limit)
+            d = shortest_distances(self._geodesic_graph(), [i * nx + j for i, j in sources], limit, self.cancel,
+                                   "push search")
             out = d.reshape(ny, nx)
         out[gi, gj] = 0.0
         return out
