@@ -584,15 +584,19 @@ def cell_graph(free: np.ndarray, cell: float, cancel: CancelChecker | None = Non
         ok[:, :, k] = free & pad[1 + di:1 + di + ny, 1 + dj:1 + dj + nx]
     flat = ok.reshape(n, len(_NEIGHBOURS))
     check_cancel(cancel, "distance field")
-    indptr = np.zeros(n + 1, dtype=np.int64)
+    # int32 indices, as scipy would store them (it would otherwise copy int64 ones into int32 in one call)
+    itype = np.int32 if n < 2 ** 31 and 8 * n < 2 ** 31 else np.int64
+    indptr = np.zeros(n + 1, dtype=itype)
     np.cumsum(np.count_nonzero(flat, axis=1), out=indptr[1:])
-    step = np.array([di * nx + dj for di, dj, _ in _NEIGHBOURS])
+    step = np.array([di * nx + dj for di, dj, _ in _NEIGHBOURS], dtype=itype)
     length = np.array([c * cell for _, _, c in _NEIGHBOURS])
-    indices, weights = [], []
+    indices = np.empty(int(indptr[-1]), dtype=itype)
+    weights = np.empty(int(indptr[-1]), dtype=np.float64)
     for a in range(0, n, GRAPH_CHUNK):        # rows in blocks: tens of ms per million edges
         check_cancel(cancel, "distance field")
         part = flat[a:a + GRAPH_CHUNK]
-        indices.append((np.arange(a, a + len(part))[:, None] + step[None, :])[part])
-        weights.append(np.broadcast_to(length, part.shape)[part])
+        lo, hi = indptr[a], indptr[a + len(part)]
+        indices[lo:hi] = (np.arange(a, a + len(part), dtype=itype)[:, None] + step[None, :])[part]
+        weights[lo:hi] = np.broadcast_to(length, part.shape)[part]
     check_cancel(cancel, "distance field")
-    return csr_matrix((np.concatenate(weights), np.concatenate(indices), indptr), shape=(n, n))
+    return csr_matrix((weights, indices, indptr), shape=(n, n), copy=False)

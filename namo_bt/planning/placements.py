@@ -36,6 +36,8 @@ from namo_bt.scene import OVERLAP_TOLERANCE, MovableBox
 
 #: Candidates placed per exact test between two polls of the cancel checker.
 CHUNK = 150
+#: (candidate, curve point) pairs tested between two polls of the cancel checker in :func:`on_curves`
+CURVE_PAIRS = 131_072
 #: Depth (m) past the core's edge that proves a corridor overlap above OVERLAP_TOLERANCE without its area:
 #: a quarter disc of this radius has 3.1e-6 m^2 (see :func:`placeable`).
 DEEP_TEST = 0.002
@@ -213,10 +215,11 @@ def on_curves(poses: np.ndarray, curves: np.ndarray, pos_tol: float, yaw_tol: fl
     out = np.zeros(len(poses), dtype=bool)
     if len(curves) == 0:
         return out
-    for a in range(0, len(poses), 512):
+    chunk = max(1, CURVE_PAIRS // len(curves))        # poses per chunk: a bounded number of pairs
+    for a in range(0, len(poses), chunk):
         check_cancel(cancel, "relocation targets")
-        p = poses[a:a + 512]
+        p = poses[a:a + chunk]
         d = np.hypot(p[:, None, 0] - curves[None, :, 0], p[:, None, 1] - curves[None, :, 1])
         dy = np.abs((p[:, None, 2] - curves[None, :, 2] + math.pi) % (2 * math.pi) - math.pi)
-        out[a:a + 512] = ((d <= pos_tol) & (dy <= yaw_tol)).any(axis=1)
+        out[a:a + chunk] = ((d <= pos_tol) & (dy <= yaw_tol)).any(axis=1)
     return out

@@ -144,11 +144,14 @@ def _band(raster: ObstacleRaster, size: Sequence[float], margin: float, cs: Rect
     return RectCSpace(raster, 2.0 * hl, 2.0 * hw, 0.0)
 
 
-def _exact_in_band(poses: np.ndarray, band: RectCSpace | None, exact) -> np.ndarray:
-    """``exact(poses)`` where the shrunk rectangle is raster-free (the band), False elsewhere."""
+def _exact_in_band(poses: np.ndarray, band: RectCSpace | None, exact,
+                   cancel: CancelChecker | None = None) -> np.ndarray:
+    """``exact(poses)`` where the shrunk rectangle is raster-free (the band), False elsewhere; ``cancel``
+    is polled between the band's map builds and the exact tests."""
     out = np.zeros(len(poses), dtype=bool)
     maybe = np.flatnonzero(band.free(poses)) if band is not None else np.arange(len(poses))
     if len(maybe):
+        check_cancel(cancel, "push search")
         out[maybe] = exact(poses[maybe])
     return out
 
@@ -235,7 +238,8 @@ class PushSearch:
 
     def _exact_robot(self, poses: np.ndarray) -> np.ndarray:
         """Exact verdicts for raster-blocked robot poses (those outside the band stay blocked)."""
-        return _exact_in_band(poses, self._robot_band, lambda p: self.exact.poses_free(p, self.fp, self.margin))
+        return _exact_in_band(poses, self._robot_band, lambda p: self.exact.poses_free(p, self.fp, self.margin),
+                              self.cancel)
 
     def _robot_free_where_needed(self, poses: np.ndarray, after_needed: np.ndarray,
                                  switch_needed: np.ndarray | None) -> np.ndarray:
@@ -262,7 +266,7 @@ class PushSearch:
             poses = np.atleast_2d(poses)
             todo = np.flatnonzero(~free)
             free[todo] = _exact_in_band(poses[todo], self._box_band, lambda p: self.exact.poses_free(
-                p, self.size[:2], self.p.exact_box_clearance))
+                p, self.size[:2], self.p.exact_box_clearance), self.cancel)
         return free
 
     def _cell(self, x: float, y: float) -> tuple[int, int]:

@@ -55,6 +55,8 @@ from namo_bt.scene import OVERLAP_TOLERANCE, Scene
 
 REJECTION_KINDS = ("out_of_bounds", "placement_occupied", "in_route_corridor", "push_path_blocked",
                    "approach_blocked", "switch_unreachable", "no_downstream_path", "over_cost_bound")
+#: Candidates pushed onto the best-first heap between two polls of the cancel checker.
+HEAP_POLL = 4096
 
 
 @dataclass(frozen=True)
@@ -572,8 +574,10 @@ def _best_first(gen: CandidateGenerator, limits: Sequence[float], alpha: float,
             limit = pending.pop(0)
             check_cancel(cancel, "relocation")
             level = gen.level(limit)
-            for pose, lb, key in zip(level.poses.tolist(), level.lower_bounds.tolist(), level.keys.tolist(),
-                                     strict=True):
+            for k, (pose, lb, key) in enumerate(zip(level.poses.tolist(), level.lower_bounds.tolist(),
+                                                    level.keys.tolist(), strict=True)):
+                if k % HEAP_POLL == HEAP_POLL - 1:      # a far level holds thousands of candidates
+                    check_cancel(cancel, "relocation")
                 heapq.heappush(heap, (round(lb / COST_TIE), tuple(key), lb, tuple(pose)))
             if progress:
                 progress(f"relocate {oid}: {len(level)} placeable targets within {limit:g} m")
