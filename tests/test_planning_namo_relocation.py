@@ -3,6 +3,9 @@ verified push paths and the J_man cost."""
 
 from __future__ import annotations
 
+import heapq
+
+import numpy as np
 from shapely.geometry import box as shapely_box
 
 from namo_bt.contact import ContactMode
@@ -11,10 +14,12 @@ from namo_bt.planning.relocation import (
     RejectedCandidate,
     Relocation,
     RelocationParams,
+    _CandidateQueue,
     admissible_modes,
     evaluate_target,
     plan_relocation,
 )
+from namo_bt.planning.ties import COST_TIE
 from namo_bt.planning.world_nav import NavContext
 from namo_bt.scene import scene_from_dict
 
@@ -216,3 +221,28 @@ def test_contact_poses_in_a_tight_pocket_are_judged_consistently():
     plan = exact.search(box_pose, Pose2(6.1, 3.0, 0.0))
     assert not hasattr(plan, "reason"), plan
     assert plan.modes[0] in modes_exact and plan.poses[-1].distance_to(Pose2(6.1, 3.0, 0.0)) <= 0.08
+
+
+def test_the_candidate_queue_pops_in_the_order_of_a_heap_of_rounded_bounds_and_lattice_indices():
+    # the order the best-first search used to get from heapq on (round(lb / COST_TIE), key, lb, pose) tuples,
+    # over levels merged one after another; many bounds tie at COST_TIE resolution
+    rng = np.random.default_rng(3)
+    queue, heap, popped, want = _CandidateQueue(), [], [], []
+    keys = rng.permutation(np.array([(a, b, c) for a in range(3) for b in range(-6, 6) for c in range(-6, 6)]))
+    for level in np.array_split(keys, 4):
+        bounds = np.round(rng.uniform(0.0, 0.2, len(level)), 3)
+        poses = rng.uniform(-5.0, 5.0, (len(level), 3))
+        queue.merge(poses, bounds, level)
+        for p, lb, k in zip(poses.tolist(), bounds.tolist(), level.tolist(), strict=True):
+            heapq.heappush(heap, (round(lb / COST_TIE), tuple(k), lb, tuple(p)))
+        for _ in range(len(level) // 2):          # part of each level is popped before the next comes
+            lb, key, pose = queue.pop()
+            popped.append((lb, key, pose.as_tuple()))
+            _, k, b, p = heapq.heappop(heap)
+            want.append((b, k, p))
+    while not queue.empty:
+        lb, key, pose = queue.pop()
+        popped.append((lb, key, pose.as_tuple()))
+        _, k, b, p = heapq.heappop(heap)
+        want.append((b, k, p))
+    assert popped == want and not heap

@@ -24,7 +24,6 @@ dependency expansion (Eq. 10) can reason about it.
 
 from __future__ import annotations
 
-import heapq
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
@@ -55,8 +54,6 @@ from namo_bt.scene import OVERLAP_TOLERANCE, Scene
 
 REJECTION_KINDS = ("out_of_bounds", "placement_occupied", "in_route_corridor", "push_path_blocked",
                    "approach_blocked", "switch_unreachable", "no_downstream_path", "over_cost_bound")
-#: Candidates pushed onto the best-first heap between two polls of the cancel checker.
-HEAP_POLL = 4096
 
 
 @dataclass(frozen=True)
@@ -566,25 +563,57 @@ def _best_first(gen: CandidateGenerator, limits: Sequence[float], alpha: float,
     are at least alpha x the previous limit) is generated only when its bounds could be the smallest.
     Yields (lower bound, lattice index, target). Bounds are ordered at COST_TIE resolution, equal ones in
     lattice-index order: sub-millimetre noise must not reorder the candidates (a cap on the evaluations
-    or the feasible ones collected then keeps the same set)."""
-    heap: list[tuple[int, tuple[int, ...], float, tuple[float, float, float]]] = []
+    or the feasible ones collected then keeps the same set). The queue is a sorted array, merged with each
+    new level (a far level holds tens of thousands of candidates: as Python tuples on a heap their
+    allocation alone triggered garbage collections of 50 ms and more)."""
+    queue = _CandidateQueue()
     pending = list(limits)
     while True:
-        while pending and (not heap or heap[0][2] > alpha * gen.done):
+        while pending and (queue.empty or queue.head_bound > alpha * gen.done):
             limit = pending.pop(0)
             check_cancel(cancel, "relocation")
             level = gen.level(limit)
-            for k, (pose, lb, key) in enumerate(zip(level.poses.tolist(), level.lower_bounds.tolist(),
-                                                    level.keys.tolist(), strict=True)):
-                if k % HEAP_POLL == HEAP_POLL - 1:      # a far level holds thousands of candidates
-                    check_cancel(cancel, "relocation")
-                heapq.heappush(heap, (round(lb / COST_TIE), tuple(key), lb, tuple(pose)))
+            queue.merge(level.poses, level.lower_bounds, level.keys)
             if progress:
                 progress(f"relocate {oid}: {len(level)} placeable targets within {limit:g} m")
-        if not heap:
+        if queue.empty:
             return
-        _, key, lb, pose = heapq.heappop(heap)
-        yield lb, key, Pose2(*pose)
+        yield queue.pop()
+
+
+class _CandidateQueue:
+    """Candidates ordered by (lower bound at COST_TIE resolution, lattice index): a sorted array and the
+    position of its head, the order a heap of ``(round(lb / COST_TIE), key, ...)`` tuples pops them in
+    (every lattice index occurs once over all levels, so the order is total)."""
+
+    def __init__(self) -> None:
+        self.poses = np.zeros((0, 3))
+        self.bounds = np.zeros(0)
+        self.keys = np.zeros((0, 3), dtype=np.int64)
+        self.head = 0
+
+    @property
+    def empty(self) -> bool:
+        return self.head >= len(self.bounds)
+
+    @property
+    def head_bound(self) -> float:
+        return float(self.bounds[self.head])
+
+    def merge(self, poses: np.ndarray, bounds: np.ndarray, keys: np.ndarray) -> None:
+        """Add a level's candidates to the ones not yet popped."""
+        h = self.head
+        poses = np.concatenate([self.poses[h:], np.asarray(poses, dtype=float).reshape(-1, 3)])
+        bounds = np.concatenate([self.bounds[h:], np.asarray(bounds, dtype=float)])
+        keys = np.concatenate([self.keys[h:], np.asarray(keys, dtype=np.int64).reshape(-1, self.keys.shape[1])])
+        tie = np.rint(bounds / COST_TIE)
+        order = np.lexsort((*(keys[:, c] for c in range(keys.shape[1] - 1, -1, -1)), tie))
+        self.poses, self.bounds, self.keys, self.head = poses[order], bounds[order], keys[order], 0
+
+    def pop(self) -> tuple[float, tuple[int, ...], Pose2]:
+        k = self.head
+        self.head += 1
+        return float(self.bounds[k]), tuple(int(v) for v in self.keys[k]), Pose2(*self.poses[k].tolist())
 
 
 def _bound_reached(feasible: Sequence[Relocation], lower_bound: float) -> bool:
