@@ -78,3 +78,13 @@ def test_no_reference_path_when_fixed_walls_close_the_map():
         "fixed": [{"id": "wall", "center": [4.0, 2.0], "size": [0.2, 4.0]}],
     })
     assert reference_paths(scene, NavContext()) == []
+
+
+def test_a_kept_movable_stays_an_obstacle_of_the_reference_path():
+    scene = open_room([{"id": "u", "center": [5.0, 3.0], "size": [0.8, 0.8, 0.5]}])
+    box = scene.movable_by_id("u").polygon
+    through = reference_paths(scene, NavContext(), max_paths=1)[0]
+    around = reference_paths(scene, NavContext(), max_paths=1, keep=["u"])[0]
+    assert through.corridor.intersects(box)
+    assert not any(footprint_polygon(p, scene.robot.footprint).intersects(box) for p in around.path)
+    assert around.length > through.length

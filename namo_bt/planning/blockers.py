@@ -135,22 +135,25 @@ def path_block(path: Sequence[Pose2], start: Pose2, goal: Pose2, keep_clear: flo
 
 def reference_paths(world: Scene, nav: NavContext, max_paths: int = 3, max_queries: int = 5,
                     progress: Callable[[str], None] | None = None,
-                    alternative_expansions: int = ALTERNATIVE_EXPANSIONS) -> list[ReferencePath]:
+                    alternative_expansions: int = ALTERNATIVE_EXPANSIONS,
+                    keep: Sequence[str] = ()) -> list[ReferencePath]:
     """Several distinct reference paths pi_ref_k with all movables removed, shortest first.
 
     The first is a full query. Each further one must avoid a thin wall along the previous paths, which
     leaves the heuristic little to go on near the wall's ends: those queries get a bounded effort
     (``alternative_expansions``, no sampling fallback), so a scene without another way does not pay
-    seconds to prove it.
+    seconds to prove it. The movables in ``keep`` stay where they are, as obstacles (boxes that cannot
+    be relocated: the route goes round them).
     """
     empty = world.without_movables()
     start, goal = world.robot.start, world.robot.goal
     fp, margin = world.robot.footprint, world.planner.safety_margin
     keep_clear = 0.5 * (fp[0] ** 2 + fp[1] ** 2) ** 0.5 + margin + 0.3
+    kept = [world.movable_by_id(k).polygon for k in keep]
     blocks: list[Polygon] = []
     found: list[ReferencePath] = []
     for q in range(max_queries):
-        res = nav.plan(empty, start, goal, extra_polygons=blocks, tag=("refs", q),
+        res = nav.plan(empty, start, goal, extra_polygons=kept + blocks, tag=("refs", tuple(keep), q),
                        max_expansions=alternative_expansions if q else None)
         if not res.ok:
             if q and progress:

@@ -49,6 +49,8 @@ ROUTE_TURN = math.radians(15.0)
 #: Reference routes are planned by a lattice search, not exactly shortest: a route in any world with the
 #: movables back may be this much shorter than the reference route it follows.
 ROUTE_BOUND_FACTOR = 0.9
+#: Rounds of reference paths round the key blockers that cannot be relocated (see _route_round_unmovable).
+REROUTE_ROUNDS = 3
 
 
 def _quiet(_msg: str) -> None:
@@ -157,7 +159,8 @@ def decide_detour_or_interact(scene: Scene, ctx: PlanningContext, *, prune: bool
     seen: set[frozenset[str]] = set()
     namo_hyps: list[Hypothesis] = []
     best = hyps[0].J_total if hyps[0].feasible else math.inf
-    best = _expand_references(scene, ctx, refs, seen, namo_hyps, best, prune)
+    unmovable: list[str] = []       # key blockers that could not be relocated, as the hypotheses failed
+    best = _expand_references(scene, ctx, refs, seen, namo_hyps, best, prune, unmovable)
     if not math.isfinite(best) and refs:
         # nothing feasible: the alternative reference paths had a bounded search effort; look again
         # without that bound before giving up (a scene whose only solution lies on a hard-to-find way)
@@ -167,8 +170,10 @@ def decide_detour_or_interact(scene: Scene, ctx: PlanningContext, *, prune: bool
         fresh = [r for r in more if all(r.path != old.path for old in refs)]
         for i, r in enumerate(fresh):
             r.index = len(refs) + i
-        _expand_references(scene, ctx, fresh, seen, namo_hyps, best, prune)
+        best = _expand_references(scene, ctx, fresh, seen, namo_hyps, best, prune, unmovable)
         refs = refs + fresh
+    if not math.isfinite(best) and unmovable:
+        refs = refs + _route_round_unmovable(scene, ctx, refs, seen, namo_hyps, prune, unmovable)
     if not namo_hyps and not hyps[0].feasible:
         namo_hyps.append(Hypothesis("NAMO", "namo", False, reason=_no_namo_reason(scene, ctx.nav, refs)))
     if len(namo_hyps) > 1:
@@ -181,10 +186,42 @@ def decide_detour_or_interact(scene: Scene, ctx: PlanningContext, *, prune: bool
     return NamoPlan(scene, hyps, selected, {}, refs, ctx.nav.queries, ctx.params.pusher.kind)
 
 
+def _route_round_unmovable(scene: Scene, ctx: PlanningContext, refs: list[ReferencePath],
+                           seen: set[frozenset[str]], namo_hyps: list[Hypothesis], prune: bool,
+                           unmovable: list[str]) -> list[ReferencePath]:
+    """Nothing is feasible and some key blockers cannot be relocated: plan reference paths on which those
+    boxes stay where they are (obstacles the route goes round) and expand them, adding the boxes that
+    fail next, for up to REROUTE_ROUNDS rounds. The usual reference paths run where the movables are
+    (all removed), so a route through a cluttered area is never compared with a free one beside it, and
+    the alternatives (a wall along the previous paths) find nothing when a single doorway leads on.
+    Returns the new reference paths."""
+    kept: list[str] = []
+    added: list[ReferencePath] = []
+    best = math.inf
+    for _ in range(REROUTE_ROUNDS):
+        new = [b for b in dict.fromkeys(unmovable) if b not in kept]
+        if not new or math.isfinite(best):
+            break
+        kept += new
+        ctx.progress(f"no feasible hypothesis: a reference path round {', '.join(kept)} (not relocatable)")
+        more = reference_paths(scene, ctx.nav, max_paths=1, progress=ctx.progress, keep=kept)
+        more = [r for r in more if all(r.path != old.path for old in refs + added)]
+        if not more:
+            break
+        for i, r in enumerate(more):
+            r.index = len(refs) + len(added) + i
+        unmovable.clear()
+        best = _expand_references(scene, ctx, more, seen, namo_hyps, best, prune, unmovable)
+        added += more
+    return added
+
+
 def _expand_references(scene: Scene, ctx: PlanningContext, refs: list[ReferencePath], seen: set[frozenset[str]],
-                       namo_hyps: list[Hypothesis], best: float, prune: bool) -> float:
+                       namo_hyps: list[Hypothesis], best: float, prune: bool,
+                       unmovable: list[str] | None = None) -> float:
     """NAMO hypotheses of ``refs`` (appended to ``namo_hyps``; key-blocker sets in ``seen`` are not
-    expanded again); returns the best J_total so far."""
+    expanded again); returns the best J_total so far. A key blocker that could not be relocated is
+    appended to ``unmovable``."""
     pl, say = scene.planner, ctx.progress
     for k, ref in enumerate(refs):
         bound = hypothesis_lower_bound(scene, ref)
@@ -203,6 +240,8 @@ def _expand_references(scene: Scene, ctx: PlanningContext, refs: list[ReferenceP
         budget = (best + COST_TIE - bound) / pl.w_man if prune and pl.w_man > 0 else math.inf
         outcome = relocate_blockers(scene, list(ref.key_blockers), ctx, reference=ref, budget=budget)
         hyp = namo_hypothesis(scene, ref, list(ref.key_blockers), outcome)
+        if unmovable is not None and isinstance(outcome, RelocationFailure) and outcome.blocker is not None:
+            unmovable.append(outcome.blocker)
         if hyp.feasible and hyp.J_total is not None:
             best = min(best, hyp.J_total)
         namo_hyps.append(hyp)
