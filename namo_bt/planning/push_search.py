@@ -62,6 +62,8 @@ BAN_RADIUS = 0.35
 #: Expansions between two polls of the caller's cancel checker: every one (an expansion costs ~0.2-10 ms near
 #: obstacles on a large map; a poll ~0.1 µs).
 CANCEL_CHECK_EVERY = 1
+#: Poses given to the exact re-check between two polls of the cancel checker.
+EXACT_CHUNK = 256
 
 
 @dataclass(frozen=True)
@@ -150,9 +152,10 @@ def _exact_in_band(poses: np.ndarray, band: RectCSpace | None, exact,
     is polled between the band's map builds and the exact tests."""
     out = np.zeros(len(poses), dtype=bool)
     maybe = np.flatnonzero(band.free(poses)) if band is not None else np.arange(len(poses))
-    if len(maybe):
+    for a in range(0, len(maybe), EXACT_CHUNK):
         check_cancel(cancel, "push search")
-        out[maybe] = exact(poses[maybe])
+        part = maybe[a:a + EXACT_CHUNK]
+        out[part] = exact(poses[part])
     return out
 
 

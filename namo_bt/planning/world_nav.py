@@ -98,7 +98,7 @@ class NavContext:
                 stamps += self._stamps(base, m, p)
             g = base.with_stamps(stamps, polys)
             if extra_polygons or allowed is not None:
-                g = g.with_mask(forbidden_mask(g, extra_polygons, allowed), extra_polygons, allowed)
+                g = g.with_mask(forbidden_mask(g, extra_polygons, allowed, self.cancel), extra_polygons, allowed)
             self._grids[key] = g
         return g
 
@@ -139,9 +139,15 @@ class NavContext:
                          cancel=self.cancel, search=self.search)
 
 
-def forbidden_mask(grid: OccupancyGrid, polygons: Sequence[Polygon], allowed: Polygon | None) -> np.ndarray:
+#: Grid rows whose cell centres are tested between two polls of the cancel checker in :func:`forbidden_mask`.
+MASK_ROWS = 64
+
+
+def forbidden_mask(grid: OccupancyGrid, polygons: Sequence[Polygon], allowed: Polygon | None,
+                   cancel: CancelChecker | None = None) -> np.ndarray:
     """Cells touched by ``polygons`` or not inside ``allowed`` (vectorised point tests on cell centres,
-    polygons grown by half a cell diagonal so every overlapped cell is caught)."""
+    polygons grown by half a cell diagonal so every overlapped cell is caught); tested in blocks of
+    :data:`MASK_ROWS` rows with ``cancel`` polled between them (a tube on a large map is 200 000 tests)."""
     import shapely
 
     ny, nx = grid.occupied.shape
@@ -151,10 +157,12 @@ def forbidden_mask(grid: OccupancyGrid, polygons: Sequence[Polygon], allowed: Po
     gx, gy = np.meshgrid(xs, ys)
     mask = np.zeros((ny, nx), dtype=bool)
     grow = res * 0.7072
-    for poly in polygons:
-        mask |= shapely.contains_xy(poly.buffer(grow), gx, gy)
-    if allowed is not None:
-        mask |= ~shapely.contains_xy(allowed, gx, gy)
+    tests = [(poly.buffer(grow), False) for poly in polygons] + ([(allowed, True)] if allowed is not None else [])
+    for geom, outside in tests:
+        for a in range(0, ny, MASK_ROWS):
+            check_cancel(cancel, "navigation grid")
+            inside = shapely.contains_xy(geom, gx[a:a + MASK_ROWS], gy[a:a + MASK_ROWS])
+            mask[a:a + MASK_ROWS] |= ~inside if outside else inside
     return mask
 
 
