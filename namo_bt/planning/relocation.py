@@ -190,7 +190,8 @@ class _Planner:
         check_cancel(nav.cancel, "relocation")      # each of these maps takes tens of ms on a large world
         pl = world.planner
         exact_grid = OccupancyGrid.from_polygons(world.bounds, polys, resolution=0.05, cancel=nav.cancel)
-        check_cancel(nav.cancel, "relocation")
+        # its two distance transforms now, a poll after each, not inside the search's first exact check
+        exact_grid.prepare_distances(nav.cancel)
         self.exact = exact_grid.exact
         # a box that stands closer to something than the search's clearance (pressed against a wall) may
         # still slide along it: the least clearance it must keep is never more than it has
