@@ -25,7 +25,7 @@ class ObstacleRaster:
     """Boolean occupancy raster of some polygons inside ``bounds`` (outside the bounds counts as occupied)."""
 
     def __init__(self, bounds: tuple[float, float, float, float], polygons: Iterable[Polygon],
-                 resolution: float = 0.05):
+                 resolution: float = 0.05, cancel: CancelChecker | None = None):
         self.bounds = bounds
         self.res = resolution
         xmin, ymin, xmax, ymax = bounds
@@ -34,6 +34,7 @@ class ObstacleRaster:
         self.occ = np.zeros((self.ny, self.nx), dtype=bool)
         grow = resolution * 0.5 * math.sqrt(2.0)
         for poly in polygons:
+            check_cancel(cancel, "rasterising obstacles")    # a wall across a large map is 10^5 tests
             if poly.is_empty:
                 continue
             g = poly.buffer(grow, join_style="mitre")

@@ -139,9 +139,8 @@ class OccupancyGrid:
         grid = cls.empty(bounds, resolution)
         grid.exact = ExactObstacles.of(grid.bounds, polygons)
         grid.core = np.zeros_like(grid.occupied)
-        for k, poly in enumerate(polygons):
-            if k % 8 == 0:
-                check_cancel(cancel, "rasterising obstacles")
+        for poly in polygons:
+            check_cancel(cancel, "rasterising obstacles")
             grid._rasterize(poly)
         return grid
 

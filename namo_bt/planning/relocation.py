@@ -186,7 +186,7 @@ class _Planner:
         self._fixed_boxes = [(oid, p, p.bounds) for oid, p in self._fixed_polys]
         self.bounds_poly = world.bounds_polygon
         polys = [p for _, p in self._fixed_polys] + [p for _, p in self._other_polys]
-        raster = ObstacleRaster(world.bounds, polys, resolution=0.05)
+        raster = ObstacleRaster(world.bounds, polys, resolution=0.05, cancel=nav.cancel)
         check_cancel(nav.cancel, "relocation")      # each of these maps takes tens of ms on a large world
         pl = world.planner
         exact_grid = OccupancyGrid.from_polygons(world.bounds, polys, resolution=0.05, cancel=nav.cancel)
@@ -207,9 +207,10 @@ class _Planner:
                                  exact=exact_grid, cancel=nav.cancel)
         self.search.set_cancel(nav.cancel)
         check_cancel(nav.cancel, "relocation")
-        full = ObstacleRaster(world.bounds, polys + [self.box.polygon], resolution=0.05)
+        full = ObstacleRaster(world.bounds, polys + [self.box.polygon], resolution=0.05, cancel=nav.cancel)
         check_cancel(nav.cancel, "relocation")
         free = self.search.robot_passable(full.occ)
+        check_cancel(nav.cancel, "relocation")      # a distance transform, then a labelling, of the map
         self.approachable = self.search.approachable_modes(free, robot_pose, self.box.pose)
         self._separation: tuple[str, ...] | None = None
         #: relocations whose J_man reaches this cannot make the hypothesis beat the best plan in hand
@@ -234,7 +235,7 @@ class _Planner:
 
         def reaches(without: set[str]) -> bool:
             polys = fixed_polys + [m.polygon for m in self.others if m.id not in without] + [self.box.polygon]
-            occ = ObstacleRaster(self.world.bounds, polys, resolution=0.05).occ
+            occ = ObstacleRaster(self.world.bounds, polys, resolution=0.05, cancel=self.nav.cancel).occ
             free = self.search.robot_passable(occ)
             return bool((self.search.approachable_modes(free, self.robot_pose, self.box.pose) & usable).any())
 
