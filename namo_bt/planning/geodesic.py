@@ -37,7 +37,7 @@ _SIGNATURE = "int64(int32[::1], int32[::1], float64[::1], float64[::1], boolean[
 
 
 @njit(_SIGNATURE, cache=True, nogil=True)
-def _settle(indptr, indices, weights, dist, done, heap_key, heap_node, size, limit, max_pops):  # noqa: PLR0913
+def _settle(indptr, indices, weights, dist, done, heap_key, heap_node, size, limit, max_pops):
     """Pop and settle up to ``max_pops`` heap entries (stale ones skipped); returns the heap's new size."""
     pops = 0
     while size > 0 and pops < max_pops:
