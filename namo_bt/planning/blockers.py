@@ -145,15 +145,14 @@ def reference_paths(world: Scene, nav: NavContext, max_paths: int = 3, max_queri
     seconds to prove it. The movables in ``keep`` stay where they are, as obstacles (boxes that cannot
     be relocated: the route goes round them).
     """
-    empty = world.without_movables()
+    empty = world.without_movables([m for m in world.movable_ids if m not in set(keep)])
     start, goal = world.robot.start, world.robot.goal
     fp, margin = world.robot.footprint, world.planner.safety_margin
     keep_clear = 0.5 * (fp[0] ** 2 + fp[1] ** 2) ** 0.5 + margin + 0.3
-    kept = [world.movable_by_id(k).polygon for k in keep]
     blocks: list[Polygon] = []
     found: list[ReferencePath] = []
     for q in range(max_queries):
-        res = nav.plan(empty, start, goal, extra_polygons=kept + blocks, tag=("refs", tuple(keep), q),
+        res = nav.plan(empty, start, goal, extra_polygons=blocks, tag=("refs", tuple(keep), q),
                        max_expansions=alternative_expansions if q else None)
         if not res.ok:
             if q and progress:

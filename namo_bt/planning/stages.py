@@ -189,28 +189,35 @@ def decide_detour_or_interact(scene: Scene, ctx: PlanningContext, *, prune: bool
 def _route_round_unmovable(scene: Scene, ctx: PlanningContext, refs: list[ReferencePath],
                            seen: set[frozenset[str]], namo_hyps: list[Hypothesis], prune: bool,
                            unmovable: list[str]) -> list[ReferencePath]:
-    """Nothing is feasible and some key blockers cannot be relocated: plan reference paths on which those
-    boxes stay where they are (obstacles the route goes round) and expand them, adding the boxes that
-    fail next, for up to REROUTE_ROUNDS rounds. The usual reference paths run where the movables are
-    (all removed), so a route through a cluttered area is never compared with a free one beside it, and
-    the alternatives (a wall along the previous paths) find nothing when a single doorway leads on.
-    Returns the new reference paths."""
+    """Nothing is feasible and some key blockers cannot be relocated: plan reference paths on which boxes
+    stay where they are (obstacles the route goes round) and expand them. The usual reference paths run
+    where the movables are (all removed), so a route through a cluttered area is never compared with a
+    free one beside it, and the alternatives (a wall along the previous paths) find nothing when a single
+    doorway leads on. First every box stays except the failed hypotheses' other key blockers (the route
+    crosses as few boxes as it can); then only the boxes that could not be relocated stay, adding the ones
+    that fail next, for up to REROUTE_ROUNDS rounds. Returns the new reference paths."""
+    crossable = {b for h in namo_hyps if not h.feasible for b in h.blockers} - set(unmovable)
+    keeps = [[m for m in scene.movable_ids if m not in crossable]]
     kept: list[str] = []
     added: list[ReferencePath] = []
     best = math.inf
-    for _ in range(REROUTE_ROUNDS):
-        new = [b for b in dict.fromkeys(unmovable) if b not in kept]
-        if not new or math.isfinite(best):
+    for _ in range(1 + REROUTE_ROUNDS):
+        if math.isfinite(best):
             break
-        kept += new
-        ctx.progress(f"no feasible hypothesis: a reference path round {', '.join(kept)} (not relocatable)")
-        more = reference_paths(scene, ctx.nav, max_paths=1, progress=ctx.progress, keep=kept)
+        if keeps:
+            keep = keeps.pop(0)
+        else:
+            new = [b for b in dict.fromkeys(unmovable) if b not in kept]
+            if not new:
+                break
+            kept += new
+            keep = list(kept)
+        ctx.progress(f"no feasible hypothesis: a reference path round {len(keep)} box(es) that stay "
+                     f"({', '.join(keep[:6])}{', ...' if len(keep) > 6 else ''})")
+        more = reference_paths(scene, ctx.nav, max_paths=1, progress=ctx.progress, keep=keep)
         more = [r for r in more if all(r.path != old.path for old in refs + added)]
-        if not more:
-            break
         for i, r in enumerate(more):
             r.index = len(refs) + len(added) + i
-        unmovable.clear()
         best = _expand_references(scene, ctx, more, seen, namo_hyps, best, prune, unmovable)
         added += more
     return added
