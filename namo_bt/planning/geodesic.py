@@ -26,7 +26,7 @@ from scipy.sparse import csr_matrix
 
 from namo_bt.planning.cancel import CancelChecker, check_cancel
 
-#: Nodes settled between two polls of the cancel checker (about 2-4 ms of CPU on this machine).
+#: Nodes settled between two polls of the cancel checker (about 10 ms of CPU on this machine).
 SLICE_POPS = 50_000
 
 
