@@ -7,11 +7,13 @@ as the number of polls after the cancel request (zero: the search stops at the p
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from pathlib import Path
 
 import pytest
+import shapely
 
 from namo_bt.geometry import Pose2
 from namo_bt.planning.cancel import CancelFlag, PlanningCancelled
@@ -144,3 +146,30 @@ def test_cancel_reaches_the_dependency_expansion():
     expander = DependencyExpander()
     with pytest.raises(PlanningCancelled):
         expander(scene, "door", None, {"robot_pose": Pose2(1.0, 1.8, 0.0), "relocation_kwargs": {"nav": nav}})
+
+
+def _spin_and_drive_corridor():
+    """A corridor swept by a robot that turns on the spot and then drives 6 m: a star plus a long strip,
+    hundreds of vertices, the shape whose one-call buffer runs longest."""
+    from namo_bt.planning.blockers import sweep_corridor
+
+    spin = [Pose2(1.0, 1.0, math.radians(a)) for a in range(0, 181, 3)]
+    drive = [Pose2(1.0 + 0.1 * k, 1.0, math.pi) for k in range(61)]
+    return sweep_corridor(spin + drive, (0.9, 0.6), 0.05)
+
+
+def test_the_route_tube_is_grown_in_polled_pieces_and_is_the_corridor_grown_whole():
+    from namo_bt.planning.blockers import TUBE_SPLIT_VERTICES, TUBE_WIDTH, route_tube
+
+    corridor = _spin_and_drive_corridor()
+    assert shapely.get_num_coordinates(corridor) > 2 * TUBE_SPLIT_VERTICES
+    never = CountingChecker(None)
+    tube = route_tube(corridor, TUBE_WIDTH, never)
+    whole = corridor.buffer(TUBE_WIDTH)
+    assert never.calls > 3
+    assert tube.hausdorff_distance(whole) < 1e-3
+    assert tube.symmetric_difference(whole).area < 1e-3
+    checker = CountingChecker(2)
+    with pytest.raises(PlanningCancelled):
+        route_tube(corridor, TUBE_WIDTH, checker)
+    assert checker.calls == 2

@@ -14,7 +14,8 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from shapely.geometry import LineString, Point, Polygon
+import shapely
+from shapely.geometry import LineString, Point, Polygon, box
 from shapely.ops import unary_union
 
 from namo_bt.geometry import Pose2, footprint_polygon
@@ -31,6 +32,8 @@ DUPLICATE_PATH_TOL = 1.0
 ALTERNATIVE_EXPANSIONS = 2000
 #: Width (m) added around a corridor for the path-conditioned replanning of Eq. 5.
 TUBE_WIDTH = 0.6
+#: Most vertices of a corridor piece grown into the tube in one call (see :func:`route_tube`).
+TUBE_SPLIT_VERTICES = 100
 #: Effort bound of one Eq. 5 query: a box whose restoration leaves no route found within it is key
 #: (moving a box that did not strictly need moving costs J_man; missing a key blocker fails the plan).
 KEY_QUERY_EXPANSIONS = 1500
@@ -63,6 +66,37 @@ def sweep_corridor(path: Sequence[Pose2], footprint: tuple[float, float], margin
         check_cancel(cancel, "route corridor")
         parts.append(unary_union([footprint_polygon(p, footprint, margin) for p in dense[a:a + 48]]))
     return unary_union(parts)
+
+
+def route_tube(corridor: Polygon, width: float, cancel: CancelChecker | None = None) -> Polygon:
+    """The corridor grown by ``width``: the tube that confines the path-conditioned queries of Eq. 5.
+
+    Growing distributes over union (the points within ``width`` of A or B are those within ``width`` of
+    A, or of B), and one GEOS buffer of a long swept corridor, or of the star a turn on the spot sweeps,
+    runs for up to ~100 ms without a chance to poll ``cancel``. So a corridor with many vertices is halved
+    across its longer side until each piece has at most :data:`TUBE_SPLIT_VERTICES`, each piece is grown
+    on its own with ``cancel`` polled in between, and the grown pieces are united: the same region, to
+    within the round joins' polygonal approximation (< 1 mm), in short calls."""
+    grown: list[Polygon] = []
+    pieces = [corridor]
+    while pieces:
+        piece = pieces.pop()
+        check_cancel(cancel, "route tube")
+        if piece.is_empty:
+            continue
+        if shapely.get_num_coordinates(piece) <= TUBE_SPLIT_VERTICES:
+            grown.append(piece.buffer(width))
+            continue
+        x0, y0, x1, y1 = piece.bounds
+        if x1 - x0 >= y1 - y0:
+            xm = 0.5 * (x0 + x1)
+            halves = (box(x0, y0, xm, y1), box(xm, y0, x1, y1))
+        else:
+            ym = 0.5 * (y0 + y1)
+            halves = (box(x0, y0, x1, ym), box(x0, ym, x1, y1))
+        pieces.extend(piece.intersection(h) for h in halves)
+    check_cancel(cancel, "route tube")
+    return grown[0] if len(grown) == 1 else unary_union(grown)
 
 
 def in_corridor(region: Polygon, corridor: Polygon) -> bool:
@@ -103,8 +137,7 @@ def key_blockers(world: Scene, ref: ReferencePath, nav: NavContext, candidates: 
     if not cands:
         return []
     start, goal = world.robot.start, world.robot.goal
-    tube: Polygon | None = ref.corridor.buffer(TUBE_WIDTH)
-    check_cancel(nav.cancel, "key blockers")         # buffering a long corridor is one long call
+    tube: Polygon | None = route_tube(ref.corridor, TUBE_WIDTH, nav.cancel)
     tag: object = ("tube", ref.index)
     empty = world.without_movables()
     if not nav.plan(empty, start, goal, allowed=tube, tag=tag).ok:
