@@ -185,6 +185,18 @@ def backed_off(scene: Scene, world: dict[str, Any], robot: Any, distance: float)
     return pose
 
 
+def backend_session(c: MissionConfig, on_lost: Callable[[str], None], say: Callable[[str], None]) -> Any:
+    """The session the run talks to: a spawned or connected backend, or none at all for ``--dry-run``."""
+    from namo_bt.backend_session import BackendOptions, BackendSession
+    from namo_bt.dry_run import DryRunSession
+
+    if c.dry_run:
+        return DryRunSession()
+    options = BackendOptions(c.connect, c.realtime, c.physics, c.seed, c.robot, c.connect_timeout_s,
+                             c.backend_grace_s, c.ros2)
+    return BackendSession(options, on_lost, say)
+
+
 class Mission:
     """One run; :meth:`run` returns the report (also written to disk)."""
 
@@ -232,16 +244,7 @@ class Mission:
 
     # -- backend ----------------------------------------------------------------------------------
     def _start_backend(self, scene: Scene) -> None:
-        from namo_bt.backend_session import BackendOptions, BackendSession
-        from namo_bt.dry_run import DryRunSession
-
-        c = self.config
-        if c.dry_run:
-            self.session = DryRunSession()
-        else:
-            options = BackendOptions(c.connect, c.realtime, c.physics, c.seed, c.robot, c.connect_timeout_s,
-                                     c.backend_grace_s, c.ros2)
-            self.session = BackendSession(options, lambda why: self.preempt(why, StopKind.BACKEND_LOST), self._say)
+        self.session = backend_session(self.config, lambda why: self.preempt(why, StopKind.BACKEND_LOST), self._say)
         self.session.start(scene, self.out_dir)
         self.link = self.session.link
 
