@@ -55,7 +55,9 @@ def plan_ompl(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[f
               max_checks: int = 40000, cancel: CancelChecker | None = None) -> tuple[str, np.ndarray, str]:
     """Solve one query with OMPL; returns (status, dense (N, 3) poses, reason). ``cancel`` ends the solve
     through its termination condition and then raises :class:`~namo_bt.planning.cancel.PlanningCancelled`."""
-    ob, og, ou = _ompl()
+    check_cancel(cancel, "OMPL")
+    ob, og, ou = _ompl()          # the first import is one ~30-50 ms call
+    check_cancel(cancel, "OMPL")
     if not grid.footprint_free(start, footprint, margin):
         return "invalid_start", np.zeros((0, 3)), f"start pose {start.as_deg_list()} is in collision or out of bounds"
     if not grid.footprint_free(goal, footprint, margin):
@@ -64,6 +66,7 @@ def plan_ompl(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[f
     if precheck and not centre_connected(grid, start, goal, shp.minor):
         return "no_path", np.zeros((0, 3)), ("the goal is not reachable: no free corridor wide enough for "
                                              "the footprint connects start and goal")
+    check_cancel(cancel, "OMPL")
     ou.RNG.setSeed(int(seed) + 1)   # OMPL rejects seed 0
     step = grid.resolution
     rot = min(MAX_ROT_STEP, grid.resolution / shp.corner_radius)

@@ -17,6 +17,8 @@ import math
 
 import numpy as np
 from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from namo_bt.geometry import Pose2
 from namo_bt.planning.cancel import CancelChecker, check_cancel
@@ -27,6 +29,8 @@ HEADING_BINS = 64
 #: Configuration cells (bins x grid cells) a proof may use: a large map gets fewer (coarser, still sound)
 #: heading bins, so that a 30 x 30 m map costs what a 14 x 9 m one does (~3 M cells, ~15 MB of labels).
 MAX_CONFIG_CELLS = 3_300_000
+#: Heading bins labelled in one call (see :func:`_components`): an eighth of a full map's labelling.
+LABEL_BLOCK_BINS = 8
 
 
 def heading_bins(grid: OccupancyGrid) -> int:
@@ -85,32 +89,55 @@ def possibly_free(grid: OccupancyGrid, footprint: tuple[float, float], margin: f
     return out
 
 
-def _components(free: np.ndarray) -> np.ndarray:
-    """Labels of the 26-connected components of ``free`` with the heading axis (0) wrapping round."""
-    labels, n = ndimage.label(free, structure=np.ones((3, 3, 3), dtype=bool))
-    if n == 0:
-        return labels
-    parent = np.arange(n + 1)
+def _components(free: np.ndarray, cancel: CancelChecker | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Connected components of ``free`` in the 26-neighbourhood, the heading axis (0) wrapping round:
+    ``(labels, root)``, where ``labels[k, i, j]`` is 0 outside ``free`` and two cells are connected
+    exactly when ``root[labels]`` agree (and is non-zero).
 
-    def find(u: int) -> int:
-        while parent[u] != u:
-            parent[u] = parent[parent[u]]
-            u = parent[u]
-        return u
+    One 3-D labelling of a large map is a single ~150-250 ms call that cannot be interrupted, so the
+    heading bins are labelled in blocks of :data:`LABEL_BLOCK_BINS`, ``cancel`` polled between blocks,
+    and each block's components are joined to the next block's (the last to the first) wherever they
+    touch across the block border."""
+    bins = free.shape[0]
+    labels = np.zeros(free.shape, dtype=np.int32)
+    count = 0
+    starts = range(0, bins, LABEL_BLOCK_BINS)
+    for k in starts:
+        check_cancel(cancel, "pose-space proof")
+        block, m = ndimage.label(free[k:k + LABEL_BLOCK_BINS], structure=np.ones((3, 3, 3), dtype=bool))
+        labels[k:k + LABEL_BLOCK_BINS] = np.where(block > 0, block + count, 0)
+        count += m
+    rows, cols = [np.zeros(0, dtype=np.int32)], [np.zeros(0, dtype=np.int32)]
+    if len(starts) > 1:
+        for k in starts:
+            check_cancel(cancel, "pose-space proof")
+            u, v = _touching(labels[(k - 1) % bins], labels[k], count + 1)
+            rows.append(u)
+            cols.append(v)
+    u, v = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(len(u), dtype=np.int8), (u, v)), shape=(count + 1, count + 1))
+    _, comp = connected_components(graph, directed=False)
+    root = comp.astype(np.int64) + 1
+    root[0] = 0
+    return labels, root
 
-    first, last = labels[0], labels[-1]
-    # cells of the first and last bins touch when they are 8-neighbours in (i, j)
+
+def _touching(first: np.ndarray, second: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct label pairs (u in ``first``, v in ``second``) on 8-neighbouring cells of two bins."""
+    ny, nx = first.shape
+    us, vs = [], []
     for di in (-1, 0, 1):
         for dj in (-1, 0, 1):
-            a = first[max(0, di):first.shape[0] + min(0, di), max(0, dj):first.shape[1] + min(0, dj)]
-            b = last[max(0, -di):last.shape[0] + min(0, -di), max(0, -dj):last.shape[1] + min(0, -dj)]
+            a = first[max(0, di):ny + min(0, di), max(0, dj):nx + min(0, dj)]
+            b = second[max(0, -di):ny + min(0, -di), max(0, -dj):nx + min(0, -dj)]
             both = (a > 0) & (b > 0)
-            for u, v in set(zip(a[both].tolist(), b[both].tolist(), strict=True)):
-                ru, rv = find(u), find(v)
-                if ru != rv:
-                    parent[max(ru, rv)] = min(ru, rv)
-    roots = np.array([find(u) for u in range(n + 1)])
-    return roots[labels]
+            us.append(a[both])
+            vs.append(b[both])
+    u, v = np.concatenate(us), np.concatenate(vs)
+    pairs = coo_matrix((np.ones(len(u), dtype=np.int8), (u, v)), shape=(size, size)).tocsr()   # merges repeats
+    pairs.sum_duplicates()
+    r, c = pairs.nonzero()
+    return r.astype(np.int32), c.astype(np.int32)
 
 
 def pose_space_connected(grid: OccupancyGrid, a: Pose2, b: Pose2, footprint: tuple[float, float],
@@ -119,11 +146,12 @@ def pose_space_connected(grid: OccupancyGrid, a: Pose2, b: Pose2, footprint: tup
     ``bins`` defaults to :func:`heading_bins` of the grid."""
     bins = bins or heading_bins(grid)
     key = ("_pose_space_labels", float(footprint[0]), float(footprint[1]), float(margin), bins)
-    labels = grid.cache.get(key)
-    if labels is None:
+    found = grid.cache.get(key)
+    if found is None:
         free = possibly_free(grid, footprint, margin, bins, cancel)
         check_cancel(cancel, "pose-space proof")
-        labels = grid.cache[key] = _components(free)
+        found = grid.cache[key] = _components(free, cancel)
+    labels, root = found
     ny, nx = grid.occupied.shape
 
     def label(p: Pose2) -> int:
@@ -132,7 +160,7 @@ def pose_space_connected(grid: OccupancyGrid, a: Pose2, b: Pose2, footprint: tup
         if not (0 <= i < ny and 0 <= j < nx):
             return 0
         k = round(p.yaw / (2.0 * math.pi / bins)) % bins
-        return int(labels[k, i, j])
+        return int(root[labels[k, i, j]])
 
     la, lb = label(a), label(b)
     return bool(la) and la == lb
