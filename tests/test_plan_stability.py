@@ -124,6 +124,21 @@ def test_routes_do_not_move_with_a_sub_millimetre_start_change():
         assert NavContext(time_limit=30).plan(empty, start, scene.robot.goal).length == pytest.approx(length, abs=1e-3)
 
 
+@pytest.mark.parametrize("family,seed", [("clutter", 7001), ("sequence", 7000)])
+def test_routes_from_an_off_lattice_start_yaw_do_not_move_with_noise(family, seed):
+    """Start yaws of 49 and -29 deg lie between lattice headings: the pre-steps along them root lattices
+    whose nodes lie anywhere, some within 0.5 mm of a heuristic cell border. Read per cell, the route
+    came out 9.41 or 9.81 m (clutter) and 12.17-13.21 m (sequence) over these seeds."""
+    from namo_bt.planning.world_nav import NavContext
+
+    scene = scene_from_dict(gs.generate(family, seed))
+    empty = scene.without_movables()
+    length = NavContext(time_limit=30).plan(empty, scene.robot.start, scene.robot.goal).length
+    for s in range(1, 6):
+        start = perturbed_scene(scene, s).robot.start
+        assert NavContext(time_limit=30).plan(empty, start, scene.robot.goal).length == pytest.approx(length, abs=1e-2)
+
+
 def test_near_ties_are_ranked_by_key_not_by_noise():
     from namo_bt.planning.ties import COST_TIE, rank_with_ties
 

@@ -32,6 +32,7 @@ from __future__ import annotations
 import heapq
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -70,6 +71,10 @@ MAX_PRE_STEPS = 4
 #: a robot whose yaw is 0.01 deg off (a contact pose of a box turned by that, a simulator's report) gets
 #: the same search, and the same path, as one on the heading, instead of the off-lattice start's.
 YAW_SNAP = math.radians(0.2)
+#: In an off-lattice start's search, f values (and g values of two ways to one node) closer than this
+#: are equal: nominally equal costs reached in another order differ only in float rounding.
+F_TIE = 1e-6
+G_TIE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -199,6 +204,30 @@ class Heuristic:
         if d == 0.0:
             return math.hypot(x - self.gx, y - self.gy)
         return float(d)
+
+    def interpolated(self, x: float, y: float) -> float:
+        """The field read continuously: bilinear between cell centres, never below the straight distance
+        to the goal, so a point 0.5 mm off gets a value about 0.5 mm off (read per cell, a point near a
+        cell border sees the neighbour's value, up to 0.3 m away). A corner across a wall (more than one
+        diagonal step above the least corner, or unreachable) counts as that step, so the far side's
+        distance does not bleed through the wall; a point in a cell the footprint's centre cannot reach
+        is infinite."""
+        i, j = self._cell(x, y)
+        if not (0 <= i < self.shape[0] and 0 <= j < self.shape[1]) or not math.isfinite(self.dist[i, j]):
+            return math.inf
+        u = (x - self.xmin) / self.cell - 0.5
+        v = (y - self.ymin) / self.cell - 0.5
+        j0, i0 = math.floor(u), math.floor(v)
+        fu, fv = u - j0, v - i0
+        cy, cx = self.shape
+        j0, j1 = min(max(j0, 0), cx - 1), min(max(j0 + 1, 0), cx - 1)
+        i0, i1 = min(max(i0, 0), cy - 1), min(max(i0 + 1, 0), cy - 1)
+        d = self.dist
+        corners = (d[i0, j0], d[i0, j1], d[i1, j0], d[i1, j1])
+        cap = min(corners) + self.cell * math.sqrt(2.0)
+        c00, c01, c10, c11 = (min(c, cap) for c in corners)
+        value = (1.0 - fv) * ((1.0 - fu) * c00 + fu * c01) + fv * ((1.0 - fu) * c10 + fu * c11)
+        return max(float(value), math.hypot(x - self.gx, y - self.gy))
 
 
 def heuristic_for(grid: OccupancyGrid, goal: Pose2, minor_half: float, resolution: float,
@@ -392,9 +421,8 @@ class HybridAStar:
         """Run one pass; returns (status, vertex poses, motion samples between vertices)."""
         start, goal = self.start, self.goal
         self.rotation_cost = cfg.rotation_cost
-        heur = heuristic_for(self.grid, goal, self.minor, cfg.heuristic_resolution, self.cancel)
-        h0 = heur(start.x, start.y)
-        if not math.isfinite(h0):
+        field_ = heuristic_for(self.grid, goal, self.minor, cfg.heuristic_resolution, self.cancel)
+        if not math.isfinite(field_(start.x, start.y)):
             return "no_path", [], []
         lat = cfg.lattice
         templates = self._templates(cfg)
@@ -419,10 +447,11 @@ class HybridAStar:
             if not self.grid.poses_free(snap, self.footprint, self.margin).all():
                 h_start, snap = -1, None
         c0, s0 = math.cos(start.yaw), math.sin(start.yaw)
+        heur, rank, g_tie = _open_list_rule(field_, off_lattice=h_start < 0)
         nkey.append((0, 0, 0, h_start))
         best_g = {nkey[0]: 0.0}
         closed: set[tuple[int, int, int, int]] = set()
-        heap = [(cfg.heuristic_weight * h0, 0, 0)]
+        heap: list[tuple] = [(rank(cfg.heuristic_weight * heur(start.x, start.y), nkey[0], 0), 0)]
         counter = 1
         pass_expansions = 0
         while heap:
@@ -430,7 +459,7 @@ class HybridAStar:
             if cfg.max_expansions and pass_expansions >= cfg.max_expansions:
                 return "capped", [], []
             pass_expansions += 1
-            _, _, n = heapq.heappop(heap)
+            n = heapq.heappop(heap)[-1]
             key = nkey[n]
             if key in closed:
                 continue
@@ -478,7 +507,7 @@ class HybridAStar:
                     continue
                 skey = (an + dk, i + di, j + dj, hh)
                 gs = gn + cost
-                if skey in closed or gs >= best_g.get(skey, math.inf):
+                if skey in closed or gs >= best_g.get(skey, math.inf) - g_tie:
                     continue
                 ax = start.x + skey[0] * PRE_STEP * c0
                 ay = start.y + skey[0] * PRE_STEP * s0
@@ -494,7 +523,7 @@ class HybridAStar:
                 parent.append(n)
                 motion.append(samples[a:b] if snap is None or n else np.concatenate([snap, samples[a:b]]))
                 g.append(gs)
-                heapq.heappush(heap, (gs + cfg.heuristic_weight * hs, counter, len(nx_) - 1))
+                heapq.heappush(heap, (rank(gs + cfg.heuristic_weight * hs, skey, counter), len(nx_) - 1))
                 counter += 1
         return "no_path", [], []
 
@@ -576,6 +605,22 @@ def _candidates(i: int, n: int) -> list[int]:
     if i + 1 not in out:
         out.append(i + 1)
     return out
+
+
+def _open_list_rule(field_: Heuristic, off_lattice: bool
+                    ) -> tuple[Callable[[float, float], float], Callable[[float, tuple, int], tuple], float]:
+    """How one search reads the heuristic and orders its open list: (heuristic, order key, g tie).
+
+    A start on a lattice heading puts every node at the start plus lattice multiples, all at the start's
+    offset from the cell borders, so the per-cell field is read stably and equal f values go first in,
+    first out. The nodes of an off-lattice start (the pre-steps along its yaw root lattices of their own)
+    lie anywhere, and some lie within noise of a cell border: for them the field is read interpolated,
+    f values within :data:`F_TIE` are equal and go in the order of their lattice keys (which 0.5 mm of
+    noise does not move), and a second way to a node replaces the first only when it is more than
+    :data:`G_TIE` shorter, so a start 0.5 mm / 0.05 deg off gets the same search and the same route."""
+    if not off_lattice:
+        return field_, lambda f, _key, counter: (f, counter), 0.0
+    return field_.interpolated, lambda f, key, _counter: (round(f / F_TIE), key), G_TIE
 
 
 def _lattice_heading(yaw: float, tol: float = 1e-9) -> int:
