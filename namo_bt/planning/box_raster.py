@@ -12,6 +12,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 import shapely
+from numba import njit
 from scipy import fft
 from shapely.geometry import Polygon
 
@@ -245,8 +246,18 @@ class RectCSpace:
         self._built[b * per_bin:(b + 1) * per_bin] = True
 
     def free(self, poses: np.ndarray) -> np.ndarray:
-        """(N,) bool for poses (N,3)."""
-        poses = np.atleast_2d(poses)
+        """(N,) bool for poses (N,3): read by the compiled :func:`_read_built` when every map tile the poses
+        fall on is built (the common case), else by :meth:`_free_building` (which builds them)."""
+        poses = np.ascontiguousarray(np.atleast_2d(poses), dtype=np.float64)
+        rs = self.raster
+        out = np.empty(len(poses), dtype=bool)
+        if _read_built(poses, rs.bounds[0], rs.bounds[1], 1.0 / rs.res, rs.nx, rs.ny, 1.0 / self.bin_width,
+                       self.bins, self._nty, self._ntx, self.TILE, self._built, self._stack, out):
+            return out
+        return self._free_building(poses)
+
+    def _free_building(self, poses: np.ndarray) -> np.ndarray:
+        """:meth:`free` with numpy, building the map tiles the poses need first."""
         rs = self.raster
         fx = (poses[:, 0] - rs.bounds[0]) * (1.0 / rs.res)
         fy = (poses[:, 1] - rs.bounds[1]) * (1.0 / rs.res)
@@ -278,6 +289,28 @@ class RectCSpace:
         if all_inside:
             return self._stack[b, iy, ix]
         return self._stack[b, iy, ix] & inside
+
+
+_READ_SIGNATURE = ("boolean(float64[:, ::1], float64, float64, float64, int64, int64, float64, int64, int64, int64, "
+                   "int64, boolean[::1], boolean[:, :, ::1], boolean[::1])")
+
+
+@njit(_READ_SIGNATURE, cache=True, nogil=True)
+def _read_built(poses, x0, y0, inv_res, nx, ny, inv_bin, bins, nty, ntx, tile, built, stack, out):
+    """out[p] = the map value at pose p (False outside the map), as :meth:`RectCSpace._free_building`
+    computes it; returns False, leaving ``out`` unfinished, as soon as a pose falls on an unbuilt tile."""
+    for p in range(poses.shape[0]):
+        fx = (poses[p, 0] - x0) * inv_res
+        fy = (poses[p, 1] - y0) * inv_res
+        if not (fx >= 0.0 and fx < nx and fy >= 0.0 and fy < ny):
+            out[p] = False
+            continue
+        b = np.int64(np.rint(poses[p, 2] * inv_bin)) % bins
+        ix, iy = np.int64(fx), np.int64(fy)
+        if not built[(b * nty + iy // tile) * ntx + ix // tile]:
+            return False
+        out[p] = stack[b, iy, ix]
+    return True
 
 
 def geodesic_distance(free: np.ndarray, res: float, goal_ij: tuple[int, int]) -> np.ndarray:

@@ -25,7 +25,9 @@ from shapely.geometry.base import BaseGeometry
 
 from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.cancel import CancelChecker, check_cancel
+from namo_bt.planning.distance_field import distance_transform
 from namo_bt.planning.exact import ExactObstacles, touch_for
+from namo_bt.planning.footprint_filter import classify
 
 #: Overlap smaller than this (m) counts as touching, not colliding.
 EPS = 1e-9
@@ -233,28 +235,31 @@ class OccupancyGrid:
     @property
     def distance(self) -> np.ndarray:
         """Padded array: distance (m) from each cell centre to the nearest occupied cell centre."""
+        return self._distance_field()
+
+    def _distance_field(self, cancel: CancelChecker | None = None) -> np.ndarray:
         if self._dist is None:
-            self._dist = ndimage.distance_transform_edt(~self.padded) * self.resolution
+            self._dist = distance_transform(~self.padded, cancel) * self.resolution
         return self._dist
 
     def prepare_distances(self, cancel: CancelChecker | None = None) -> None:
-        """Compute both distance fields now, polling ``cancel`` after each (one distance transform each,
-        tens of ms on a large map: a first footprint query would otherwise run both in one stretch)."""
-        check_cancel(cancel, "distance field")
-        _ = self.distance
-        check_cancel(cancel, "distance field")
-        _ = self.core_distance
-        check_cancel(cancel, "distance field")
+        """Compute both distance fields now, polling ``cancel`` as they are built (a first footprint query
+        would otherwise build both without a poll)."""
+        self._distance_field(cancel)
+        self._core_distance_field(cancel)
 
     @property
     def core_distance(self) -> np.ndarray:
         """Padded distance (m) from each cell centre to the nearest cell surely inside an obstacle (the
         occupied cells themselves on a grid without polygons; outside the bounds counts as inside)."""
+        return self._core_distance_field()
+
+    def _core_distance_field(self, cancel: CancelChecker | None = None) -> np.ndarray:
         if self.core is None:
-            return self.distance
+            return self._distance_field(cancel)
         d = self.cache.get("_core_dist")
         if d is None:
-            d = self.cache["_core_dist"] = ndimage.distance_transform_edt(~self._padded_core()) * self.resolution
+            d = self.cache["_core_dist"] = distance_transform(~self._padded_core(), cancel) * self.resolution
         return d
 
     def shape_for(self, footprint: tuple[float, float], margin: float) -> FootprintShape:
@@ -368,18 +373,9 @@ class OccupancyGrid:
             d0 = core_dist[((y - ymin) * inv + offset).astype(np.intp) * width + ((x - xmin) * inv + offset).astype(np.intp)]
             if bool(np.any(d0 < sure)):
                 return stop
-        c, s = np.cos(yaw), np.sin(yaw)
-        if shp.major_is_heading:
-            ax, ay = c * inv, s * inv
-        else:
-            ax, ay = -s * inv, c * inv
-        offs = shp.all_offsets
-        fx = ((x - xmin) * inv + offset)[:, None] + offs[None, :] * ax[:, None]
-        fy = ((y - ymin) * inv + offset)[:, None] + offs[None, :] * ay[:, None]
-        flat = fy.astype(np.intp) * width + fx.astype(np.intp)
-        k = len(shp.disc_offsets)
-        free = np.all(flat_dist[flat[:, :k]] >= shp.disc_radius + SQRT2 * res, axis=1)
-        blocked = np.any(core_dist[flat[:, k:]] < sure, axis=1)
+        free, blocked, c, s = classify(x, y, yaw, xmin, ymin, inv, offset, width, shp.all_offsets,
+                                       len(shp.disc_offsets), flat_dist, core_dist,
+                                       shp.disc_radius + SQRT2 * res, sure, shp.major_is_heading)
         if stop_on_blocked and blocked.any():
             return stop
         if all_inside:

@@ -25,6 +25,7 @@ from namo_bt.contact import FACES, ContactMode, sticking_motion
 from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.box_raster import ObstacleRaster, RectCSpace
 from namo_bt.planning.cancel import CancelChecker, check_cancel
+from namo_bt.planning.distance_field import distance_transform
 from namo_bt.planning.geodesic import shortest_distances
 from namo_bt.planning.grid import OccupancyGrid, cell_graph
 from namo_bt.planning.ties import cell_index
@@ -200,8 +201,7 @@ class PushSearch:
         self._box_band = _band(raster, size[:2], self.p.box_clearance, self.box_cs,
                                self.p.box_clearance - self.p.exact_box_clearance)
         check_cancel(cancel, "push search")            # each map of this constructor is one long call
-        clear = ndimage.distance_transform_edt(~raster.occ) * raster.res
-        check_cancel(cancel, "push search")
+        clear = distance_transform(~raster.occ, cancel, "push search") * raster.res
         # optimistic for the heuristic: the raster grows obstacles by up to a cell diagonal
         slack = 1.5 * raster.res if exact is not None else 0.0
         self.box_disc_free = clear + slack > min(size[0], size[1]) / 2.0
@@ -307,7 +307,7 @@ class PushSearch:
     def robot_passable(self, occ: np.ndarray) -> np.ndarray:
         """Cells of raster ``occ`` (same grid as the search's) where the robot's centre may pass, optimistic
         (see :attr:`robot_pass_radius`): the map :meth:`approachable_modes` wants."""
-        return ndimage.distance_transform_edt(~occ) * self.raster.res > self.robot_pass_radius
+        return distance_transform(~occ, self.cancel, "push search") * self.raster.res > self.robot_pass_radius
 
     def approachable_modes(self, world_free: np.ndarray, robot_pose: Pose2, box_pose: Pose2) -> np.ndarray:
         """(M,) bool: modes whose pre-contact pose lies in the robot's connected free region.
