@@ -4,6 +4,7 @@ verified push paths and the J_man cost."""
 from __future__ import annotations
 
 import heapq
+from pathlib import Path
 
 import numpy as np
 from shapely.geometry import box as shapely_box
@@ -21,7 +22,7 @@ from namo_bt.planning.relocation import (
 )
 from namo_bt.planning.ties import COST_TIE
 from namo_bt.planning.world_nav import NavContext
-from namo_bt.scene import scene_from_dict
+from namo_bt.scene import load_scene, scene_from_dict
 
 BOX = [0.8, 0.6, 0.5]
 
@@ -246,3 +247,19 @@ def test_the_candidate_queue_pops_in_the_order_of_a_heap_of_rounded_bounds_and_l
         _, k, b, p = heapq.heappop(heap)
         want.append((b, k, p))
     assert popped == want and not heap
+
+
+def test_a_search_stopped_by_the_cost_bound_still_reconsiders_the_targets_the_corridor_rejected():
+    """The cheap targets (into the niche east of the box) lie in the protected corridor; the targets outside
+    it cost more than the caller's bound, so the corridor pass stops on the bound. The bound says nothing
+    about the corridor's targets: the pass without the corridor (Phi_nav decides) must still run, and finds
+    the cheap push (before, no relocation at all: wide_gap-7000's cheaper hypothesis was pruned so)."""
+    scene = load_scene(Path(__file__).parent / "data" / "mission_tiny.yaml")
+    start, goal = scene.robot.start, scene.robot.goal
+    free = plan_relocation(scene, "door", start, goal)
+    assert free.ok
+    niche = shapely_box(3.3, 1.0, 6.5, 2.6)
+    res = plan_relocation(scene, "door", start, goal, protect=niche, cost_bound=free.relocation.J_man + 0.3)
+    assert res.ok and res.corridor_relaxed
+    assert res.relocation.J_man == free.relocation.J_man
+    assert res.relocation.target.distance_to(free.relocation.target) < 1e-9

@@ -454,8 +454,10 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
     pl.cost_bound = cost_bound
     out = _search_relaxing_corridor(pl, protect, exclude_targets, progress)
     pressed = pl.clearance0 < params.placement_clearance      # the box stands against something
-    if out.ok or out.bounded or not pressed or params.wall_push_margin >= pl.push_margin:
+    if out.ok or not pressed or params.wall_push_margin >= pl.push_margin:
         return out
+    if out.bounded and all(r.kind in PLACEMENT_KINDS + ("over_cost_bound",) for r in out.rejected):
+        return out       # stopped by the bound, and no cheaper target failed on its push: nothing to retry
     # A box pressed against a wall is pushed along it with the robot beside the wall: a robot as wide as the
     # box keeps less than the safety margin there (a footprint 0.6 m wide on a 0.77 m face, 9 cm from the
     # wall for a 10 cm margin). Only such a box, and only when no push keeps the margin, may be pushed with
@@ -479,7 +481,11 @@ def _search_relaxing_corridor(pl: _Planner, protect: Polygon | None, exclude_tar
     """Targets outside the route corridor first; when none passes, targets anywhere (Phi_nav decides)."""
     obstacle_id = pl.oid
     out = _search_targets(pl, protect, exclude_targets, progress)
-    if out.ok or out.bounded or protect is None or protect.is_empty:
+    if out.ok or protect is None or protect.is_empty:
+        return out
+    # a search stopped by the cost bound still reconsiders the cheap targets the corridor rejected: the
+    # bound says only that the targets it did not reach cannot beat it
+    if out.bounded and not any(r.kind == "in_route_corridor" for r in out.rejected):
         return out
     # The corridor is a cheap stand-in for "the route stays open"; the real requirement is Phi_nav, which
     # every candidate is verified against. A box in a doorway that can only be slid along the wall ends
