@@ -60,8 +60,9 @@ NO_POSE_PATH = ("the goal is not reachable: no collision-free sequence of footpr
                 "heading) connects start and goal")
 #: Default expansion budget of the fine pass.
 FINE_BUDGET = 2500
-#: Expansions between two polls of the caller's cancel checker (an expansion costs ~0.1-0.5 ms).
-CANCEL_CHECK_EVERY = 16
+#: Expansions between two polls of the caller's cancel checker (an expansion costs ~0.1-0.5 ms, up to
+#: ~6 ms with exact checks on a large map: 16 of them once ran 94 ms without a poll).
+CANCEL_CHECK_EVERY = 4
 #: Successor verdicts remembered per grid (see :meth:`HybridAStar.search`).
 SUCC_CACHE_LIMIT = 20_000
 #: Straight steps along an off-lattice start yaw (m) and how many of them either way.
@@ -555,6 +556,7 @@ class HybridAStar:
             found = None
             failed_after = n
             for j in cands:
+                check_cancel(self.cancel, "path shortcutting")     # a long link checks hundreds of poses
                 seg = self._link(cur, verts[j], j == n - 1)
                 if seg is not None:
                     found = (j, seg)
@@ -566,6 +568,7 @@ class HybridAStar:
             # extend a little past a halving candidate
             k = j + 1
             while k < min(failed_after, n) and k <= j + 6:
+                check_cancel(self.cancel, "path shortcutting")
                 seg2 = self._link(cur, verts[k], k == n - 1)
                 if seg2 is None:
                     break

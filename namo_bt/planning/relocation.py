@@ -220,7 +220,7 @@ class _Planner:
         """The clearance (m) the box keeps now and may keep when it slides along what it stands against
         (:func:`~namo_bt.planning.slide_clearance.slide_clearance`); 0 when touching."""
         return slide_clearance(self.box.pose, self.box.size[:2], polys, self.world.bounds,
-                               self.params.placement_clearance)
+                               self.params.placement_clearance, self.nav.cancel)
 
     def separation_culprits(self) -> tuple[str, ...]:
         """Movables that cut the robot off from the box's usable faces: each one whose removal alone

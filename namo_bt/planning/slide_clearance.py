@@ -25,11 +25,14 @@ from shapely.geometry.base import BaseGeometry
 from shapely.ops import nearest_points
 
 from namo_bt.geometry import Pose2, footprint_polygon, wrap_angle
+from namo_bt.planning.cancel import CancelChecker, check_cancel
 
 #: A box whose axis is within this of an obstacle edge's direction (mod 90 deg) slides along that edge.
 ALIGN_TOLERANCE = math.radians(0.5)
 #: Clearance (m) reported when nothing is near (the box keeps any clearance the search asks for).
 FAR = 1.0
+#: Obstacles measured between two polls of the cancel checker.
+OBSTACLES_PER_POLL = 32
 
 
 def map_sides(bounds: tuple[float, float, float, float]) -> list[LineString]:
@@ -66,16 +69,20 @@ def strip_yaw(box_yaw: float, box: Polygon, obstacle: BaseGeometry) -> float:
 
 
 def slide_clearance(pose: Pose2, size: tuple[float, float], obstacles: Sequence[BaseGeometry],
-                    bounds: tuple[float, float, float, float], near: float) -> float:
+                    bounds: tuple[float, float, float, float], near: float,
+                    cancel: CancelChecker | None = None) -> float:
     """The least clearance (m) the box at ``pose`` (``size``: length, width) keeps to ``obstacles`` and the
-    map's sides, now and while sliding along any of them nearer than ``near``; 0 when touching."""
+    map's sides, now and while sliding along any of them nearer than ``near``; 0 when touching. ``cancel``
+    is polled every :data:`OBSTACLES_PER_POLL` obstacles (a room of 200 boxes takes ~50 ms)."""
     box = footprint_polygon(pose, size, 0.0)
     x0, y0, x1, y1 = bounds
     others = [*obstacles, *map_sides(bounds)]
     gaps = [box.distance(p) for p in others]
     reach = 2.0 * max(x1 - x0, y1 - y0)
     length, width = size
-    for p, gap in zip(others, list(gaps), strict=True):
+    for k, (p, gap) in enumerate(zip(others, list(gaps), strict=True)):
+        if k % OBSTACLES_PER_POLL == 0:
+            check_cancel(cancel, "box clearance")
         aligned = Pose2(pose.x, pose.y, strip_yaw(pose.yaw, box, p))
         strips = (footprint_polygon(aligned, (length + reach, width), 0.0),
                   footprint_polygon(aligned, (length, width + reach), 0.0))
