@@ -318,6 +318,7 @@ class HybridAStar:
         for the final turn only, the long way round when the short one is blocked. ``fixed_end``: (tx, ty)
         is a goal-side point, whose heading ring rules out final turns that surely collide.
         """
+        check_cancel(self.cancel, "Hybrid A*")      # a long motion checks hundreds of poses exactly
         d = math.hypot(tx - x, ty - y)
         if d > 1e-9:
             bearing = math.atan2(ty - y, tx - x)
