@@ -64,17 +64,17 @@ def _rows(g, out, r0, r1, v, z):
             fq = g[r, q]
             if fq >= _FAR:
                 continue
+            s = -np.inf            # where parabola q starts to be the lowest (against the envelope's last)
             while k >= 0:
                 p = v[k]
                 s = ((fq + q * q) - (g[r, p] + p * p)) / (2.0 * (q - p))
-                if s <= z[k]:
-                    k -= 1
-                else:
+                if s > z[k]:
                     break
+                k -= 1             # parabola p is nowhere the lowest
+                s = -np.inf
             k += 1
             v[k] = q
-            z[k] = -np.inf if k == 0 else ((fq + q * q) - (g[r, v[k - 1]] + v[k - 1] * v[k - 1])) / (
-                2.0 * (q - v[k - 1]))
+            z[k] = s
             z[k + 1] = np.inf
         if k < 0:
             for q in range(nx):
