@@ -557,7 +557,6 @@ class HybridAStar:
             found = None
             failed_after = n
             for j in cands:
-                check_cancel(self.cancel, "path shortcutting")     # a long link checks hundreds of poses
                 seg = self._link(cur, verts[j], j == n - 1)
                 if seg is not None:
                     found = (j, seg)
@@ -569,7 +568,6 @@ class HybridAStar:
             # extend a little past a halving candidate
             k = j + 1
             while k < min(failed_after, n) and k <= j + 6:
-                check_cancel(self.cancel, "path shortcutting")
                 seg2 = self._link(cur, verts[k], k == n - 1)
                 if seg2 is None:
                     break
@@ -582,6 +580,8 @@ class HybridAStar:
         return np.concatenate(out)
 
     def _link(self, cur, target, final: bool) -> _Motion | None:
+        """A shortcut link (:meth:`connect` polls the cancel checker first: a long link checks hundreds of
+        poses exactly)."""
         return self.connect(cur[0], cur[1], cur[2], target[0], target[1], target[2] if final else None)
 
 
