@@ -61,3 +61,14 @@ def test_the_labelling_polls_between_heading_bins():
     with pytest.raises(PlanningCancelled):
         _components(free, cancel)
     assert len(calls) == 5
+
+
+def test_a_label_pair_shared_by_hundreds_of_cells_still_joins_the_blocks():
+    """Two heading blocks, each one open 6 x 6 slab, touch across each block border through
+    (3*6 - 2)**2 = 256 neighbouring cell pairs, all with the same label pair: merging those repeats must
+    keep the link (summed as int8 ones, 256 of them wrapped round to a zero entry and the blocks stayed
+    apart)."""
+    free = np.ones((16, 6, 6), dtype=bool)
+    labels, root = _components(free)
+    ids = root[labels]
+    assert len(np.unique(ids)) == 1 and ids.min() > 0

@@ -115,7 +115,7 @@ def _components(free: np.ndarray, cancel: CancelChecker | None = None) -> tuple[
             rows.append(u)
             cols.append(v)
     u, v = np.concatenate(rows), np.concatenate(cols)
-    graph = coo_matrix((np.ones(len(u), dtype=np.int8), (u, v)), shape=(count + 1, count + 1))
+    graph = coo_matrix((np.ones(len(u), dtype=np.int32), (u, v)), shape=(count + 1, count + 1))
     _, comp = connected_components(graph, directed=False)
     root = comp.astype(np.int64) + 1
     root[0] = 0
@@ -134,8 +134,9 @@ def _touching(first: np.ndarray, second: np.ndarray, size: int) -> tuple[np.ndar
             us.append(a[both])
             vs.append(b[both])
     u, v = np.concatenate(us), np.concatenate(vs)
-    pairs = coo_matrix((np.ones(len(u), dtype=np.int8), (u, v)), shape=(size, size)).tocsr()   # merges repeats
-    pairs.sum_duplicates()
+    # tocsr() merges repeated pairs by summing their entries: int32 ones, so thousands of cells sharing one
+    # label pair cannot wrap round to a zero entry (int8 ones did at 256)
+    pairs = coo_matrix((np.ones(len(u), dtype=np.int32), (u, v)), shape=(size, size)).tocsr()
     r, c = pairs.nonzero()
     return r.astype(np.int32), c.astype(np.int32)
 
