@@ -263,3 +263,23 @@ def test_a_search_stopped_by_the_cost_bound_still_reconsiders_the_targets_the_co
     assert res.ok and res.corridor_relaxed
     assert res.relocation.J_man == free.relocation.J_man
     assert res.relocation.target.distance_to(free.relocation.target) < 1e-9
+
+
+def test_targets_outside_the_corridor_that_cannot_beat_the_bound_do_not_end_the_search():
+    """Three boxes fill a gap; the reference route through gap_box2's slot runs on north to the goal, so
+    its corridor hides the cheap targets (gap_box2 pushed north, J_man 8.26). Outside the corridor the
+    only verified targets push the box back south (J_man 19.26), more than the caller's bound of 12.4:
+    useless to it. The pass without the corridor must still run and find the push north. Before, a
+    verified target of any cost ended the search, and the hypothesis failed at its final route."""
+    from namo_bt.planning.blockers import reference_paths
+    from namo_bt.planning.world_nav import NavContext
+
+    scene = load_scene(Path(__file__).parent / "data" / "wide_gap_7000.yaml")
+    nav = NavContext()
+    box = next(m for m in scene.movable if m.id == "gap_box2").pose
+    ref = min(reference_paths(scene, nav), key=lambda r: min(p.distance_to(box) for p in r.path))
+    res = plan_relocation(scene, "gap_box2", scene.robot.start, scene.robot.goal, protect=ref.corridor, nav=nav,
+                          cost_bound=12.4)
+    assert res.ok and res.corridor_relaxed
+    assert res.relocation.J_man < 12.4
+    assert res.relocation.target.y > 6.0                     # north, into the goal's room

@@ -41,6 +41,7 @@ from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.geodesic import shortest_distances
 from namo_bt.planning.grid import MAX_ROT_STEP, OccupancyGrid, cell_graph, centre_connected
+from namo_bt.planning.path_smoothing import Linker, tighten
 from namo_bt.planning.pose_space import pose_space_connected
 from namo_bt.planning.ties import cell_index
 
@@ -544,71 +545,22 @@ class HybridAStar:
         return verts, motions
 
     # --- smoothing ---------------------------------------------------------------------------------
-    def shortcut(self, verts: list[tuple[float, float, float]]) -> np.ndarray | None:
-        """Any-angle shortcut of the vertex chain; None when it cannot be done (keep the raw path)."""
-        verts = _distinct_positions(verts)
-        n = len(verts)
-        cur = verts[0]
-        out = [np.array([cur])]
-        i = 0
-        while i < n - 1:      # bounded work (O(n log n) links): no deadline, so the result is reproducible
-            check_cancel(self.cancel, "path shortcutting")
-            cands = _candidates(i, n)
-            found = None
-            failed_after = n
-            for j in cands:
-                seg = self._link(cur, verts[j], j == n - 1)
-                if seg is not None:
-                    found = (j, seg)
-                    break
-                failed_after = j
-            if found is None:
-                return None
-            j, seg = found
-            # extend a little past a halving candidate
-            k = j + 1
-            while k < min(failed_after, n) and k <= j + 6:
-                seg2 = self._link(cur, verts[k], k == n - 1)
-                if seg2 is None:
-                    break
-                j, seg = k, seg2
-                k += 1
-            if len(seg.samples):
-                out.append(seg.samples)
-                cur = tuple(seg.samples[-1])
-            i = j
-        return np.concatenate(out)
+    def linker(self) -> Linker:
+        """The motions :func:`~namo_bt.planning.path_smoothing.tighten` may shortcut a path with."""
+        def link(cur, target, final: bool) -> np.ndarray | None:
+            # (connect polls the cancel checker first: a long link checks hundreds of poses exactly)
+            m = self.connect(cur[0], cur[1], cur[2], target[0], target[1], target[2] if final else None)
+            return None if m is None else m.samples
 
-    def _link(self, cur, target, final: bool) -> _Motion | None:
-        """A shortcut link (:meth:`connect` polls the cancel checker first: a long link checks hundreds of
-        poses exactly)."""
-        return self.connect(cur[0], cur[1], cur[2], target[0], target[1], target[2] if final else None)
+        def turn(cur, yaw: float) -> np.ndarray | None:
+            delta = wrap_angle(yaw - cur[2])
+            for d in (delta, delta - math.copysign(2.0 * math.pi, delta)) if abs(delta) > 1e-9 else (0.0,):
+                rot = rotation_samples(cur[0], cur[1], cur[2], d, self.rot_step)
+                if self.free(rot):
+                    return rot
+            return None
 
-
-def _distinct_positions(verts: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
-    """Drop in-place rotation vertices (shortcut links rotate in place anyway); keep first and last."""
-    out = [verts[0]]
-    for k in range(1, len(verts) - 1):
-        v = verts[k]
-        if abs(v[0] - out[-1][0]) > 1e-9 or abs(v[1] - out[-1][1]) > 1e-9:
-            out.append(v)
-    if abs(verts[-1][0] - out[-1][0]) > 1e-9 or abs(verts[-1][1] - out[-1][1]) > 1e-9 or len(verts) > 1:
-        out.append(verts[-1])
-    return out
-
-
-def _candidates(i: int, n: int) -> list[int]:
-    last = n - 1
-    out = [last]
-    gap = last - i
-    while gap > 1:
-        gap //= 2
-        j = i + gap
-        if j not in out:
-            out.append(j)
-    if i + 1 not in out:
-        out.append(i + 1)
-    return out
+        return Linker(link, turn, self.cancel)
 
 
 def _open_list_rule(field_: Heuristic, off_lattice: bool
@@ -701,22 +653,10 @@ def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint:
             return SearchOutcome("no_path", expansions=planner.expansions,
                                  reason="search exhausted without reaching the goal")
         raw = np.concatenate([np.array([start.as_tuple()])] + [m for m in motions if len(m)])
-        poses = raw
-        if smooth:
-            try:
-                sm = planner.shortcut(verts)
-            except _Deadline:
-                sm = None
-            if sm is not None and _length(sm) <= _length(raw) + 1e-9:
-                poses = sm
+        poses = tighten(raw, verts, planner.linker()) if smooth else raw
         poses[-1] = goal.as_tuple()
         return SearchOutcome("ok", poses=poses, expansions=planner.expansions)
     except _Deadline:
         return SearchOutcome("timeout", expansions=planner.expansions,
                              reason=f"no path found within the time limit of {time_limit:g} s")
 
-
-def _length(poses: np.ndarray) -> float:
-    if len(poses) < 2:
-        return 0.0
-    return float(np.sum(np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))))

@@ -98,24 +98,34 @@ def placeable(poses: np.ndarray, box: MovableBox, exact: ExactObstacles, clearan
     ok = exact.rects_free(poses, hl + clearance, hw + clearance, touch_for(clearance))
     if protect is not None and not protect.is_empty and ok.any():
         idx = np.flatnonzero(ok)
-        # the box's core (less MARGIN_TOUCH), as blockers.in_corridor tests one box
-        rects = shapely.polygons(rectangle_corners(poses[idx], hl - MARGIN_TOUCH, hw - MARGIN_TOUCH))
-        shapely.prepare(protect)
-        hit = shapely.intersects(protect, rects)
-        if hit.any():
-            # a core that reaches DEEP_TEST m further in overlaps by more than OVERLAP_TOLERANCE (the corridor is
-            # a union of rectangles: a quarter disc of that radius round the point is inside it); only the
-            # cores at the corridor's edge need the (costly, the corridor has hundreds of vertices) area
-            ihl, ihw = hl - MARGIN_TOUCH - DEEP_TEST, hw - MARGIN_TOUCH - DEEP_TEST
-            deep = np.zeros(int(hit.sum()), dtype=bool)
-            if ihl > 0.0 and ihw > 0.0:
-                deep = shapely.intersects(protect, shapely.polygons(rectangle_corners(poses[idx[hit]], ihl, ihw)))
-            edge = np.flatnonzero(~deep)
-            if len(edge):
-                area = shapely.area(shapely.intersection(rects[hit][edge], protect))
-                deep[edge] = area > OVERLAP_TOLERANCE
-            ok[idx[hit][deep]] = False
+        ok[idx[in_protected(poses[idx], box, protect)]] = False
     return ok
+
+
+def in_protected(poses: np.ndarray, box: MovableBox, protect: Polygon) -> np.ndarray:
+    """(N,) bool: the box at these poses reaches into ``protect`` (its core, less MARGIN_TOUCH, overlaps it
+    by more than OVERLAP_TOLERANCE, as blockers.in_corridor tests one box)."""
+    hl, hw = box.size[0] / 2.0, box.size[1] / 2.0
+    out = np.zeros(len(poses), dtype=bool)
+    if not len(poses) or protect.is_empty:
+        return out
+    rects = shapely.polygons(rectangle_corners(poses, hl - MARGIN_TOUCH, hw - MARGIN_TOUCH))
+    shapely.prepare(protect)
+    hit = shapely.intersects(protect, rects)
+    if hit.any():
+        # a core that reaches DEEP_TEST m further in overlaps by more than OVERLAP_TOLERANCE (the corridor is
+        # a union of rectangles: a quarter disc of that radius round the point is inside it); only the
+        # cores at the corridor's edge need the (costly, the corridor has hundreds of vertices) area
+        ihl, ihw = hl - MARGIN_TOUCH - DEEP_TEST, hw - MARGIN_TOUCH - DEEP_TEST
+        deep = np.zeros(int(hit.sum()), dtype=bool)
+        if ihl > 0.0 and ihw > 0.0:
+            deep = shapely.intersects(protect, shapely.polygons(rectangle_corners(poses[hit], ihl, ihw)))
+        edge = np.flatnonzero(~deep)
+        if len(edge):
+            area = shapely.area(shapely.intersection(rects[hit][edge], protect))
+            deep[edge] = area > OVERLAP_TOLERANCE
+        out[np.flatnonzero(hit)[deep]] = True
+    return out
 
 
 class CandidateGenerator:
@@ -143,6 +153,8 @@ class CandidateGenerator:
         self.done = 0.0
         #: reachable lattice poses that failed the placement check (for the rejection record)
         self.unplaceable: list[np.ndarray] = []
+        #: the least J_man lower bound of a placeable candidate that ``protect`` hid (inf: none hidden)
+        self.hidden_bound = math.inf
 
     def level(self, limit: float) -> CandidateSet:
         """Placeable candidates whose geodesic distance lies in (previous limit, ``limit``]."""
@@ -154,10 +166,18 @@ class CandidateGenerator:
         sel = np.flatnonzero(np.isfinite(d) & (d > self.done) & (d <= limit))
         self.done = limit
         ok = np.zeros(len(sel), dtype=bool)
+        hidden = np.zeros(len(sel), dtype=bool)
         for a in range(0, len(sel), CHUNK):     # thousands of exact tests: poll the cancel checker between
             check_cancel(self.cancel, "relocation targets")
-            ok[a:a + CHUNK] = placeable(self.poses[sel[a:a + CHUNK]], self.box, self.exact, self.clearance,
-                                        self.protect)
+            part = self.poses[sel[a:a + CHUNK]]
+            ok[a:a + CHUNK] = placeable(part, self.box, self.exact, self.clearance, None)
+            if self.protect is not None and ok[a:a + CHUNK].any():
+                free = np.flatnonzero(ok[a:a + CHUNK]) + a
+                hidden[free] = in_protected(self.poses[sel[free]], self.box, self.protect)
+        ok &= ~hidden
+        if hidden.any():
+            lb_hidden = self.lower_bounds(self.poses[sel[hidden]], d[sel[hidden]])
+            self.hidden_bound = min(self.hidden_bound, float(np.min(lb_hidden)))
         self.unplaceable.append(self.poses[sel[~ok]])
         sel = sel[ok]
         poses, dist, keys = self.poses[sel], d[sel], self.keys[sel]

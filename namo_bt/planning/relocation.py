@@ -141,10 +141,16 @@ class RelocationResult:
     push_margin: float | None = None
     #: the box's faces the robot can reach from where it stands, as compass directions of their normals
     reachable_faces: tuple[str, ...] = ()
+    #: the least J_man lower bound among the placeable targets the route corridor hid (inf: none)
+    corridor_hidden_bound: float = math.inf
 
     @property
     def ok(self) -> bool:
         return self.relocation is not None
+
+    def useful(self, cost_bound: float) -> bool:
+        """Whether a verified relocation costs less than ``cost_bound`` (the others cannot win)."""
+        return self.relocation is not None and self.relocation.J_man < cost_bound
 
 
 # ======================================================================================================
@@ -481,12 +487,15 @@ def _search_relaxing_corridor(pl: _Planner, protect: Polygon | None, exclude_tar
     """Targets outside the route corridor first; when none passes, targets anywhere (Phi_nav decides)."""
     obstacle_id = pl.oid
     out = _search_targets(pl, protect, exclude_targets, progress)
-    if out.ok or protect is None or protect.is_empty:
+    if out.useful(pl.cost_bound) or protect is None or protect.is_empty:
         return out
-    # a search stopped by the cost bound still reconsiders the cheap targets the corridor rejected: the
-    # bound says only that the targets it did not reach cannot beat it
-    if out.bounded and not any(r.kind == "in_route_corridor" for r in out.rejected):
-        return out
+    # Nothing found that can beat the caller's bound, or nothing at all. The corridor is reconsidered when it
+    # rejected or hid a target that could have: the bound only says that the targets the search did not
+    # reach cannot beat it (a target the corridor hid or rejected was never judged by Phi_nav).
+    if out.ok or out.bounded:
+        hid_cheaper = out.corridor_hidden_bound < pl.cost_bound
+        if not hid_cheaper and not any(r.kind == "in_route_corridor" for r in out.rejected):
+            return out
     # The corridor is a cheap stand-in for "the route stays open"; the real requirement is Phi_nav, which
     # every candidate is verified against. A box in a doorway that can only be slid along the wall ends
     # where the one reference route ran (another way through stays open): try again without the corridor.
@@ -499,6 +508,8 @@ def _search_relaxing_corridor(pl: _Planner, protect: Polygon | None, exclude_tar
     relaxed.rejected = [r for r in out.rejected if r.kind != "in_route_corridor"] + relaxed.rejected
     relaxed.candidates_tried += out.candidates_tried
     relaxed.corridor_relaxed = True
+    if not relaxed.useful(pl.cost_bound) and out.ok:
+        return out         # the targets outside the corridor, dear as they are, stay the answer
     return relaxed
 
 
@@ -561,7 +572,7 @@ def _search_targets(pl: _Planner, protect: Polygon | None, exclude_targets: Sequ
     feasible = rank_with_ties(feasible, [r.J_man for r in feasible], keys)
     bounded = bounded or any(r.kind == "over_cost_bound" for r in rejected)
     return RelocationResult(feasible[0] if feasible else None, rejected, tried, feasible, bounded,
-                            reachable_faces=reachable_faces(pl))
+                            reachable_faces=reachable_faces(pl), corridor_hidden_bound=gen.hidden_bound)
 
 
 def _best_first(gen: CandidateGenerator, limits: Sequence[float], alpha: float,
