@@ -5,8 +5,9 @@ the push search) decide most queries with array lookups, but a cell that an obst
 as occupied, so a raster is conservative by up to a cell (5 cm) plus its own rounding. A box that fits a
 doorway with 2 cm to spare, or a goal 8 cm from a wall with a 5 cm margin, is then "in collision". The
 rasters keep pruning what is certainly free or certainly blocked; the poses in between are decided here,
-against the real polygons (shapely's STRtree, vectorised): a rectangle is free when it lies inside the
-bounds and overlaps no polygon by more than touching.
+against the real polygons (:mod:`namo_bt.planning.rect_polygon`, compiled; it agrees with shapely's
+``intersects``, tested): a rectangle is free when it lies inside the bounds and overlaps no polygon by more
+than touching.
 """
 
 from __future__ import annotations
@@ -15,10 +16,10 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import shapely
 from shapely.geometry import Polygon, box
 from shapely.geometry.base import BaseGeometry
-from shapely.strtree import STRtree
+
+from namo_bt.planning.rect_polygon import FlatPolygons
 
 #: Rectangles are shrunk by this much (m) so that touching an obstacle is not a collision.
 TOUCH = 1e-6
@@ -67,13 +68,13 @@ class ExactObstacles:
     bounds: tuple[float, float, float, float]
     polygons: tuple[Polygon, ...] = ()
     ids: tuple[str, ...] = ()
-    tree: STRtree = field(init=False, repr=False)
+    flat: FlatPolygons = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.polygons = tuple(_flatten(self.polygons))
         if len(self.ids) != len(self.polygons):
             self.ids = tuple(f"obstacle {k}" for k in range(len(self.polygons)))
-        self.tree = STRtree(list(self.polygons))
+        self.flat = FlatPolygons(self.polygons)
         self._memo: dict[tuple[float, float], dict] = {}
 
     @classmethod
@@ -99,21 +100,7 @@ class ExactObstacles:
         """(N,) bool: rectangle at each pose inside the bounds and overlapping no polygon (touching, an
         overlap up to ``touch`` m, is free)."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        n = len(poses)
-        if n == 0:
-            return np.zeros(0, dtype=bool)
-        corners = rectangle_corners(poses, half_length - touch, half_width - touch)
-        xmin, ymin, xmax, ymax = self.bounds
-        inside = ((corners[..., 0] >= xmin) & (corners[..., 0] <= xmax)
-                  & (corners[..., 1] >= ymin) & (corners[..., 1] <= ymax)).all(axis=1)
-        free = inside.copy()
-        todo = np.flatnonzero(inside)
-        if len(todo) and self.polygons:
-            rects = shapely.polygons(corners[todo])
-            hits = self.tree.query(rects, predicate="intersects")
-            if hits.shape[1]:
-                free[todo[np.unique(hits[0])]] = False
-        return free
+        return self.flat.free(poses, half_length - touch, half_width - touch, self.bounds)
 
     def rects_free_memo(self, poses: np.ndarray, half_length: float, half_width: float,
                         touch: float = TOUCH) -> np.ndarray:
