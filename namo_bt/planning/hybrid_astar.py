@@ -113,13 +113,15 @@ class _Template:
     """Successor motions of one heading: (di, dj, new heading, cost, n samples, anchor step) and samples
     relative to the node position (yaw absolute), concatenated so they are checked in one call."""
 
-    __slots__ = ("succ", "samples", "starts", "ends")
+    __slots__ = ("succ", "samples", "starts", "ends", "spans")
 
     def __init__(self, succ: list[tuple[int, int, int, float, int, int]], samples: np.ndarray):
         self.succ = succ
         counts = np.array([c[4] for c in succ])
         self.ends = np.cumsum(counts)
         self.starts = self.ends - counts
+        #: (start, end) of each successor's samples as Python ints (the expansion loop slices with them)
+        self.spans = list(zip(self.starts.tolist(), self.ends.tolist(), strict=True))
         self.samples = samples
 
 
@@ -185,12 +187,16 @@ class Heuristic:
         self.shape = (cy, cx)
         gi, gj = self._cell(goal.x, goal.y)
         self.dist = np.full((cy, cx), np.inf)
+        #: the field as nested lists: the searches read it one value at a time, and a numpy scalar read
+        #: (and arithmetic on numpy floats) costs several times a list's (same float64 values)
+        self.rows: list[list[float]] = self.dist.tolist()
         if not (0 <= gi < cy and 0 <= gj < cx):
             return
         passable[gi, gj] = True
         graph = cell_graph(passable, self.cell)
         d = shortest_distances(graph, gi * cx + gj, cancel=cancel, where="Hybrid A* heuristic")
         self.dist = d.reshape(cy, cx)
+        self.rows = self.dist.tolist()
         self.gx, self.gy = goal.x, goal.y
 
     def _cell(self, x: float, y: float) -> tuple[int, int]:
@@ -202,10 +208,10 @@ class Heuristic:
         i, j = self._cell(x, y)
         if not (0 <= i < self.shape[0] and 0 <= j < self.shape[1]):
             return math.inf
-        d = self.dist[i, j]
+        d = self.rows[i][j]
         if d == 0.0:
             return math.hypot(x - self.gx, y - self.gy)
-        return float(d)
+        return d
 
     def interpolated(self, x: float, y: float) -> float:
         """The field read continuously: bilinear between cell centres, never below the straight distance
@@ -215,7 +221,7 @@ class Heuristic:
         distance does not bleed through the wall; a point in a cell the footprint's centre cannot reach
         is infinite."""
         i, j = self._cell(x, y)
-        if not (0 <= i < self.shape[0] and 0 <= j < self.shape[1]) or not math.isfinite(self.dist[i, j]):
+        if not (0 <= i < self.shape[0] and 0 <= j < self.shape[1]) or not math.isfinite(self.rows[i][j]):
             return math.inf
         u = (x - self.xmin) / self.cell - 0.5
         v = (y - self.ymin) / self.cell - 0.5
@@ -224,12 +230,12 @@ class Heuristic:
         cy, cx = self.shape
         j0, j1 = min(max(j0, 0), cx - 1), min(max(j0 + 1, 0), cx - 1)
         i0, i1 = min(max(i0, 0), cy - 1), min(max(i0 + 1, 0), cy - 1)
-        d = self.dist
-        corners = (d[i0, j0], d[i0, j1], d[i1, j0], d[i1, j1])
-        cap = min(corners) + self.cell * math.sqrt(2.0)
-        c00, c01, c10, c11 = (min(c, cap) for c in corners)
+        r0, r1 = self.rows[i0], self.rows[i1]
+        c00, c01, c10, c11 = r0[j0], r0[j1], r1[j0], r1[j1]
+        cap = min(c00, c01, c10, c11) + self.cell * math.sqrt(2.0)
+        c00, c01, c10, c11 = min(c00, cap), min(c01, cap), min(c10, cap), min(c11, cap)
         value = (1.0 - fv) * ((1.0 - fu) * c00 + fu * c01) + fv * ((1.0 - fu) * c10 + fu * c11)
-        return max(float(value), math.hypot(x - self.gx, y - self.gy))
+        return max(value, math.hypot(x - self.gx, y - self.gy))
 
 
 def heuristic_for(grid: OccupancyGrid, goal: Pose2, minor_half: float, resolution: float,
@@ -505,7 +511,7 @@ class HybridAStar:
                 ok = np.logical_and.reduceat(self.grid.poses_free(samples, self.footprint, self.margin), tpl.starts)
                 if len(succ_ok) < SUCC_CACHE_LIMIT:
                     succ_ok[ck] = ok
-            for (di, dj, hh, cost, _cnt, dk), valid, a, b in zip(tpl.succ, ok, tpl.starts, tpl.ends, strict=True):
+            for (di, dj, hh, cost, _cnt, dk), valid, (a, b) in zip(tpl.succ, ok.tolist(), tpl.spans, strict=True):
                 if not valid:
                     continue
                 skey = (an + dk, i + di, j + dj, hh)
