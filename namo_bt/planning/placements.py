@@ -85,9 +85,9 @@ def lattice_poses(box: MovableBox, bounds: tuple[float, float, float, float], sp
     return poses, (np.concatenate(keys) if keys else np.zeros((0, 3), dtype=np.int64)).astype(np.int64)
 
 
-def placeable(poses: np.ndarray, box: MovableBox, exact: ExactObstacles, clearance: float,
-              protect: Polygon | None) -> np.ndarray:
-    """(N,) bool: inside the bounds, ``clearance`` away from every obstacle and outside ``protect``.
+def placeable(poses: np.ndarray, box: MovableBox, exact: ExactObstacles, clearance: float) -> np.ndarray:
+    """(N,) bool: inside the bounds and ``clearance`` away from every obstacle (the route corridor is
+    :func:`in_protected`'s, tested separately so that what it hides is known).
 
     The clearance is kept as a footprint keeps its margin (:func:`~namo_bt.planning.exact.touch_for`): up to
     2 mm of it may be missing. A box slid along the wall it stands against keeps the clearance it has now
@@ -95,11 +95,7 @@ def placeable(poses: np.ndarray, box: MovableBox, exact: ExactObstacles, clearan
     because the box's start was reported 0.05 deg off, turning the slid box 0.6 mm towards the wall.
     """
     hl, hw = box.size[0] / 2.0, box.size[1] / 2.0
-    ok = exact.rects_free(poses, hl + clearance, hw + clearance, touch_for(clearance))
-    if protect is not None and not protect.is_empty and ok.any():
-        idx = np.flatnonzero(ok)
-        ok[idx[in_protected(poses[idx], box, protect)]] = False
-    return ok
+    return exact.rects_free(poses, hl + clearance, hw + clearance, touch_for(clearance))
 
 
 def in_protected(poses: np.ndarray, box: MovableBox, protect: Polygon) -> np.ndarray:
@@ -170,7 +166,7 @@ class CandidateGenerator:
         for a in range(0, len(sel), CHUNK):     # thousands of exact tests: poll the cancel checker between
             check_cancel(self.cancel, "relocation targets")
             part = self.poses[sel[a:a + CHUNK]]
-            ok[a:a + CHUNK] = placeable(part, self.box, self.exact, self.clearance, None)
+            ok[a:a + CHUNK] = placeable(part, self.box, self.exact, self.clearance)
             if self.protect is not None and ok[a:a + CHUNK].any():
                 free = np.flatnonzero(ok[a:a + CHUNK]) + a
                 hidden[free] = in_protected(self.poses[sel[free]], self.box, self.protect)
