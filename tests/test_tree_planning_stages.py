@@ -24,7 +24,7 @@ from namo_bt.nodes import default_registry
 from namo_bt.planning.cancel import PlanningCancelled
 from namo_bt.planning.dependencies import DependencyExpander
 from namo_bt.planning.sequence import RelocationFailure
-from namo_bt.scene import parse_scene
+from namo_bt.scene import load_scene, parse_scene
 
 #: mission-tiny's L corridor (the box 'door' blocks its corner) with a second way round on the west, a
 #: bystander box o2 in the top-left corner, off every route, and o3 wedged into the bottom-left corner
@@ -176,7 +176,7 @@ def _worker_cpu() -> float:
 
 
 def test_halting_a_planning_leaf_stops_its_search_within_50_ms_of_cpu():
-    sc = scene()
+    sc = load_scene("paper-scene-5")        # seconds of planning (the tiny scene now plans in under 0.5 s)
     ex = executive(sc, PlanNamoService())
     ex.tick()
     leaf = ex.tree.find("DecideDetourOrInteract")[0].behaviour

@@ -33,8 +33,6 @@ MARGIN_TOUCH = 2e-3
 def touch_for(margin: float) -> float:
     """The overlap (m) of a footprint grown by ``margin`` that still counts as touching."""
     return max(TOUCH, min(MARGIN_TOUCH, margin))
-#: Remembered verdicts per rectangle size (:meth:`ExactObstacles.rects_free_memo`) before starting afresh.
-MEMO_LIMIT = 50_000
 
 
 def _flatten(geoms: Iterable[BaseGeometry]) -> list[Polygon]:
@@ -75,7 +73,6 @@ class ExactObstacles:
         if len(self.ids) != len(self.polygons):
             self.ids = tuple(f"obstacle {k}" for k in range(len(self.polygons)))
         self.flat = FlatPolygons(self.polygons)
-        self._memo: dict[tuple[float, float], dict] = {}
 
     @classmethod
     def of(cls, bounds: Sequence[float], polygons: Iterable[BaseGeometry]) -> ExactObstacles:
@@ -101,31 +98,3 @@ class ExactObstacles:
         overlap up to ``touch`` m, is free)."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         return self.flat.free(poses, half_length - touch, half_width - touch, self.bounds)
-
-    def rects_free_memo(self, poses: np.ndarray, half_length: float, half_width: float,
-                        touch: float = TOUCH) -> np.ndarray:
-        """:meth:`rects_free` with the verdicts remembered per pose (these obstacles never change, and the
-        planners ask about the same poses again and again: lattice nodes of queries from one start, the
-        robot poses of push searches around one box)."""
-        poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        memo = self._memo.get((half_length, half_width, touch))
-        if memo is None:
-            memo = self._memo[(half_length, half_width, touch)] = {}
-        elif len(memo) > MEMO_LIMIT:
-            memo.clear()
-        keys = list(map(tuple, poses.tolist()))
-        get = memo.get
-        known = [get(k) for k in keys]
-        miss = [i for i, v in enumerate(known) if v is None]
-        if not miss:
-            return np.array(known, dtype=bool)
-        if len(miss) == len(keys):
-            out = self.rects_free(poses, half_length, half_width, touch)
-            memo.update(zip(keys, out.tolist(), strict=True))
-            return out
-        idx = np.array(miss, dtype=np.intp)
-        found = self.rects_free(poses[idx], half_length, half_width, touch).tolist()
-        for i, v in zip(miss, found, strict=True):
-            known[i] = v
-            memo[keys[i]] = v
-        return np.array(known, dtype=bool)

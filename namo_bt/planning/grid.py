@@ -28,6 +28,7 @@ from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.distance_field import distance_transform
 from namo_bt.planning.exact import ExactObstacles, touch_for
 from namo_bt.planning.footprint_filter import classify
+from namo_bt.planning.footprint_query import all_free_compiled, poses_free_compiled
 
 #: Overlap smaller than this (m) counts as touching, not colliding.
 EPS = 1e-9
@@ -298,17 +299,29 @@ class OccupancyGrid:
     def poses_free(self, poses: np.ndarray, footprint, margin) -> np.ndarray:
         """Vectorised :meth:`footprint_free` for an (N, 3) array of x, y, yaw; returns (N,) bool."""
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        if self.exact is not None:
+            free = np.empty(len(poses), dtype=bool)
+            if len(poses):
+                poses = np.ascontiguousarray(poses)
+                poses_free_compiled(poses, *self._compiled_args(poses, footprint, margin), free)
+            return free
         cls = self._classify(poses, footprint, margin)
         if cls is None:
             return np.zeros(0, dtype=bool)
         free, todo, _, x, y, c, s, shp = cls
         if len(todo):
-            free[todo] = self._decide(poses[todo], x[todo], y[todo], c[todo], s[todo], shp, margin)
+            free[todo] = self._decide(x[todo], y[todo], c[todo], s[todo], shp)
         return free
 
     def all_free(self, poses: np.ndarray, footprint, margin) -> bool:
         """True when every pose is free; stops early (no exact checks) once the filter finds a blocked one."""
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        if self.exact is not None:
+            if not len(poses):
+                return True
+            poses = np.ascontiguousarray(poses)
+            return bool(all_free_compiled(poses, *self._compiled_args(poses, footprint, margin),
+                                          np.empty(len(poses), dtype=np.bool_)))
         cls = self._classify(poses, footprint, margin, stop_on_blocked=True)
         if cls is None:
             return True
@@ -318,9 +331,32 @@ class OccupancyGrid:
         chunk = 64
         for k in range(0, len(todo), chunk):
             part = todo[k:k + chunk]
-            if not self._decide(poses[part], x[part], y[part], c[part], s[part], shp, margin).all():
+            if not self._decide(x[part], y[part], c[part], s[part], shp).all():
                 return False
         return True
+
+    def _compiled_args(self, poses: np.ndarray, footprint, margin) -> tuple:
+        """Arguments of :mod:`~namo_bt.planning.footprint_query`'s passes for ``poses``: their cos and sin
+        (numpy's, as the filter's), then the grid's look-up tables and the exact obstacles' arrays for this
+        footprint and margin (kept per footprint, margin and obstacle set)."""
+        key = ("_query", float(footprint[0]), float(footprint[1]), float(margin))
+        entry = self.cache.get(key)
+        if entry is None or entry[0] is not self.exact:
+            shp = self.shape_for(footprint, margin)
+            flat_dist, width, offset = self._lookup(shp.corner_radius)
+            core_dist = self._lookup(shp.corner_radius, core=True)[0]
+            res = self.resolution
+            touch = touch_for(margin)
+            ex = self.exact
+            fl = ex.flat
+            args = (np.asarray(self.bounds, dtype=float), 1.0 / res, offset, width,
+                    np.ascontiguousarray(shp.all_offsets, dtype=np.float64), len(shp.disc_offsets), flat_dist,
+                    core_dist, shp.disc_radius + SQRT2 * res, shp.minor - res / SQRT2 - EPS,
+                    bool(shp.major_is_heading), shp.half_length - touch, shp.half_width - touch,
+                    np.asarray(ex.bounds, dtype=float), fl.x, fl.y, fl.ring_start, fl.poly_start, fl.boxes)
+            entry = self.cache[key] = (ex, args)
+        yaw = poses[:, 2]
+        return (np.cos(yaw), np.sin(yaw)) + entry[1]
 
     def _padded_core(self) -> np.ndarray:
         pad = self.cache.get("_core_pad")
@@ -328,13 +364,10 @@ class OccupancyGrid:
             pad = self.cache["_core_pad"] = np.pad(self.core, 1, constant_values=True)
         return pad
 
-    def _decide(self, poses, x, y, c, s, shp: FootprintShape, margin: float = 0.0) -> np.ndarray:
-        """Free/blocked for poses the distance filter left open: with polygons, on the polygons themselves
-        (an STRtree query is cheaper than the per-cell test of a large footprint; the ``margin`` is kept
-        up to :func:`~namo_bt.planning.exact.touch_for` it); without, the exact square-vs-rectangle test
-        against the occupied cells."""
-        if self.exact is not None:
-            return self.exact.rects_free_memo(poses, shp.half_length, shp.half_width, touch_for(margin))
+    def _decide(self, x, y, c, s, shp: FootprintShape) -> np.ndarray:
+        """Free/blocked, for a grid without polygons, of poses the distance filter left open: the exact
+        square-vs-rectangle test against the occupied cells (a grid with polygons decides them on the
+        polygons, :meth:`_compiled_args`)."""
         free = ~self.padded[self.cell_index(x, y)]
         if free.any():
             free[free] = self._exact_free(x[free], y[free], c[free], s[free], shp)

@@ -139,34 +139,44 @@ def _rect_meets_polygon(r, x, y, ring_start, r0, r1):
 
 
 @njit(cache=True, nogil=True)
+def rect_hits(r, x, y, ring_start, poly_start, boxes):
+    """Whether the rectangle of corners ``r`` (4, 2) meets some polygon."""
+    rx0, rx1 = r[:, 0].min(), r[:, 0].max()
+    ry0, ry1 = r[:, 1].min(), r[:, 1].max()
+    for p in range(boxes.shape[0]):
+        if rx1 < boxes[p, 0] or rx0 > boxes[p, 2] or ry1 < boxes[p, 1] or ry0 > boxes[p, 3]:
+            continue
+        if _rect_meets_polygon(r, x, y, ring_start, poly_start[p], poly_start[p + 1]):
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
 def _rects_hit(corners, x, y, ring_start, poly_start, boxes, out):
     for n in range(corners.shape[0]):
-        r = corners[n]
-        rx0, rx1 = r[:, 0].min(), r[:, 0].max()
-        ry0, ry1 = r[:, 1].min(), r[:, 1].max()
-        for p in range(boxes.shape[0]):
-            if rx1 < boxes[p, 0] or rx0 > boxes[p, 2] or ry1 < boxes[p, 1] or ry0 > boxes[p, 3]:
-                continue
-            if _rect_meets_polygon(r, x, y, ring_start, poly_start[p], poly_start[p + 1]):
-                out[n] = True
-                break
+        out[n] = rect_hits(corners[n], x, y, ring_start, poly_start, boxes)
+
+
+@njit(cache=True, nogil=True)
+def rect_free_at(px, py, yaw, hl, hw, bounds, x, y, ring_start, poly_start, boxes, r):
+    """Whether the rectangle (half extents ``hl`` along / ``hw`` across the heading) at (px, py, yaw) lies
+    inside ``bounds`` and meets no polygon; ``r`` (4, 2) is scratch space for its corners."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    inside = True
+    for k in range(4):
+        lx = hl if k == 0 or k == 3 else -hl
+        ly = hw if k < 2 else -hw
+        r[k, 0] = px + c * lx - s * ly
+        r[k, 1] = py + s * lx + c * ly
+        inside = inside and bounds[0] <= r[k, 0] <= bounds[2] and bounds[1] <= r[k, 1] <= bounds[3]
+    if not inside:
+        return False
+    return not rect_hits(r, x, y, ring_start, poly_start, boxes)
 
 
 @njit(cache=True, nogil=True)
 def _rects_free(poses, hl, hw, bounds, x, y, ring_start, poly_start, boxes, out):
-    lx = np.array([hl, -hl, -hl, hl])
-    ly = np.array([hw, hw, -hw, -hw])
-    r = np.empty((1, 4, 2))
-    flag = np.zeros(1, dtype=np.bool_)
+    r = np.empty((4, 2))
     for n in range(poses.shape[0]):
-        c, s = np.cos(poses[n, 2]), np.sin(poses[n, 2])
-        inside = True
-        for k in range(4):
-            r[0, k, 0] = poses[n, 0] + c * lx[k] - s * ly[k]
-            r[0, k, 1] = poses[n, 1] + s * lx[k] + c * ly[k]
-            inside = inside and bounds[0] <= r[0, k, 0] <= bounds[2] and bounds[1] <= r[0, k, 1] <= bounds[3]
-        if not inside:
-            continue
-        flag[0] = False
-        _rects_hit(r, x, y, ring_start, poly_start, boxes, flag)
-        out[n] = not flag[0]
+        out[n] = rect_free_at(poses[n, 0], poses[n, 1], poses[n, 2], hl, hw, bounds, x, y, ring_start,
+                              poly_start, boxes, r)
