@@ -20,32 +20,45 @@ _SIGNATURE = ("void(float64[:], float64[:], float64[:], float64[:], float64, flo
               "boolean[::1])")
 
 
+#: :func:`filter_pose` verdict bits (both clear: undecided, the exact test decides).
+FREE = 1
+BLOCKED = 2
+
+
+@njit(cache=True, nogil=True)
+def filter_pose(px, py, c, s, xmin, ymin, inv, offset, width, offsets, n_discs, flat_dist, core_dist,
+                disc_clear, sure, major_is_heading):
+    """FREE when every covering disc (the first ``n_discs`` ``offsets`` along the major axis) has distance
+    >= ``disc_clear``, or'ed with BLOCKED when an inscribed disc (the other offsets) has core distance
+    < ``sure``: the verdict of one pose at (px, py) heading (c, s)."""
+    if major_is_heading:
+        ax, ay = c * inv, s * inv
+    else:
+        ax, ay = -s * inv, c * inv
+    bx = (px - xmin) * inv + offset
+    by = (py - ymin) * inv + offset
+    code = FREE
+    for m in range(n_discs):
+        k = int(by + offsets[m] * ay) * width + int(bx + offsets[m] * ax)
+        if not flat_dist[k] >= disc_clear:
+            code = 0
+            break
+    for m in range(n_discs, offsets.shape[0]):
+        k = int(by + offsets[m] * ay) * width + int(bx + offsets[m] * ax)
+        if core_dist[k] < sure:
+            return code | BLOCKED
+    return code
+
+
 @njit(_SIGNATURE, cache=True, nogil=True)
 def classify_poses(x, y, c, s, xmin, ymin, inv, offset, width, offsets, n_discs, flat_dist, core_dist,
                    disc_clear, sure, major_is_heading, free, blocked):
-    """free[p]: every covering disc (the first ``n_discs`` ``offsets`` along the major axis) has distance
-    >= ``disc_clear``; blocked[p]: an inscribed disc (the other offsets) has core distance < ``sure``."""
+    """free[p], blocked[p]: the :func:`filter_pose` verdict of each pose."""
     for p in range(x.shape[0]):
-        if major_is_heading:
-            ax, ay = c[p] * inv, s[p] * inv
-        else:
-            ax, ay = -s[p] * inv, c[p] * inv
-        bx = (x[p] - xmin) * inv + offset
-        by = (y[p] - ymin) * inv + offset
-        ok = True
-        for m in range(n_discs):
-            k = int(by + offsets[m] * ay) * width + int(bx + offsets[m] * ax)
-            if not flat_dist[k] >= disc_clear:
-                ok = False
-                break
-        free[p] = ok
-        hit = False
-        for m in range(n_discs, offsets.shape[0]):
-            k = int(by + offsets[m] * ay) * width + int(bx + offsets[m] * ax)
-            if core_dist[k] < sure:
-                hit = True
-                break
-        blocked[p] = hit
+        code = filter_pose(x[p], y[p], c[p], s[p], xmin, ymin, inv, offset, width, offsets, n_discs, flat_dist,
+                           core_dist, disc_clear, sure, major_is_heading)
+        free[p] = (code & FREE) != 0
+        blocked[p] = (code & BLOCKED) != 0
 
 
 def classify(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, xmin: float, ymin: float, inv: float,

@@ -15,35 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from namo_bt.planning.footprint_filter import BLOCKED, FREE, filter_pose
 from namo_bt.planning.rect_polygon import rect_free_at
-
-#: Filter verdict bits (both clear: undecided, the exact test decides).
-FREE = 1
-BLOCKED = 2
-
-
-@njit(cache=True, nogil=True)
-def _filter(px, py, c, s, xmin, ymin, inv, offset, width, offsets, n_discs, flat_dist, core_dist,
-            disc_clear, sure, major_is_heading):
-    """FREE when every covering disc is clear, BLOCKED (or'ed) when an inscribed disc reaches a core cell;
-    the same look-ups as :func:`~namo_bt.planning.footprint_filter.classify_poses` for one pose."""
-    if major_is_heading:
-        ax, ay = c * inv, s * inv
-    else:
-        ax, ay = -s * inv, c * inv
-    bx = (px - xmin) * inv + offset
-    by = (py - ymin) * inv + offset
-    code = FREE
-    for m in range(n_discs):
-        k = int(by + offsets[m] * ay) * width + int(bx + offsets[m] * ax)
-        if not flat_dist[k] >= disc_clear:
-            code = 0
-            break
-    for m in range(n_discs, offsets.shape[0]):
-        k = int(by + offsets[m] * ay) * width + int(bx + offsets[m] * ax)
-        if core_dist[k] < sure:
-            return code | BLOCKED
-    return code
 
 
 @njit(cache=True, nogil=True)
@@ -63,7 +36,7 @@ def poses_free_compiled(poses, c, s, grid_bounds, inv, offset, width, offsets, n
         if not _inside(px, py, grid_bounds):
             out[p] = False
             continue
-        code = _filter(px, py, c[p], s[p], grid_bounds[0], grid_bounds[1], inv, offset, width, offsets, n_discs,
+        code = filter_pose(px, py, c[p], s[p], grid_bounds[0], grid_bounds[1], inv, offset, width, offsets, n_discs,
                        flat_dist, core_dist, disc_clear, sure, major_is_heading)
         if code & FREE:
             out[p] = True
@@ -84,7 +57,7 @@ def all_free_compiled(poses, c, s, grid_bounds, inv, offset, width, offsets, n_d
         px, py = poses[p, 0], poses[p, 1]
         if not _inside(px, py, grid_bounds):
             return False
-        code = _filter(px, py, c[p], s[p], grid_bounds[0], grid_bounds[1], inv, offset, width, offsets, n_discs,
+        code = filter_pose(px, py, c[p], s[p], grid_bounds[0], grid_bounds[1], inv, offset, width, offsets, n_discs,
                        flat_dist, core_dist, disc_clear, sure, major_is_heading)
         if code & BLOCKED:
             return False
