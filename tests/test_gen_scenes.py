@@ -104,3 +104,20 @@ def test_cli_writes_one_file_per_scene(tmp_path: Path, capsys: pytest.CaptureFix
     assert gs.main(["--out", str(tmp_path), "--families", "doorway_tight,goal_covered", "--per-family", "1"]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["doorway_tight-0.yaml", "goal_covered-0.yaml"]
     assert len(capsys.readouterr().out.strip().splitlines()) == 2
+
+
+def test_a_push_needs_room_for_the_pre_contact_pose() -> None:
+    """A push pose with turning room but no room for the pre-contact pose behind it (the planner makes
+    contact driving in from ``PUSH_STANDOFF`` behind) is no witness; with that room it is
+    (goal_covered-16008: the robot's contact pose fitted between the box and the wall, its pre-contact pose not)."""
+    def scene(box_x: float) -> dict:
+        return {"name": "standoff", "bounds": [0.0, 0.0, 6.0, 6.0],
+                "robot": {"footprint": list(gs.FOOTPRINT), "start": [3.0, 5.0, 0.0], "goal": [5.0, 1.0, 0.0]},
+                "fixed": [], "movable": [{"id": "b", "center": [box_x, 3.0], "size": [1.0, 1.0, 0.5], "yaw": 0.0}]}
+    witness = gs.Witness(pushes=(gs.Push("b", 0.0, 1.0),))
+    pose_x = gs.TURN_RADIUS + 0.07                # the robot could turn right at its push pose
+    tight = scene(pose_x + gs.PUSH_BACKOFF + 0.5)
+    assert gs.push_pose(gs.World(tight), witness.pushes[0])[0] == pytest.approx(pose_x)
+    res = gs.check_witness(tight, witness)
+    assert not res.ok and res.reason == "no turning spot behind the pre-contact pose"
+    assert gs.check_witness(scene(pose_x + gs.PUSH_STANDOFF + gs.PUSH_BACKOFF + 0.5), witness).ok

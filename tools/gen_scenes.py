@@ -12,8 +12,9 @@ differential-drive robot with the default 0.9 x 0.6 m footprint and a 0.1 m marg
 * it may drive straight along a *lane* (a rectangle as wide as the footprint + 2 x margin, as long as the
   segment + the footprint length) that is free, between two such regions (a doorway, a narrow corridor);
 * a push: the robot stands ``PUSH_BACKOFF`` m behind the pushed face (the arm pusher's TCP reach), reaches
-  that pose along a free lane from a turning spot behind it, and the swept box and swept robot lane are
-  free; afterwards it backs out along the same line to the nearest turning spot.
+  that pose along a free lane from a turning spot at least ``PUSH_STANDOFF`` further behind it (the
+  pre-contact pose every contact starts from), and the swept box and swept robot lane are free; afterwards
+  it backs out along the same line to the nearest turning spot.
 
 So a failure on a generated scene is the planner's or the executor's, not the scene's. The witness is
 written into the scene's ``description`` in words and as a machine-readable tail (``witness-data: ...``)
@@ -50,6 +51,9 @@ TURN_RADIUS = math.hypot(FOOTPRINT[0] / 2 + MARGIN, FOOTPRINT[1] / 2 + MARGIN)
 LANE_WIDTH = FOOTPRINT[1] + 2 * MARGIN
 #: Base centre behind the pushed face: the arm pusher's nominal TCP reach (``ROBOT.push_tcp_forward``).
 PUSH_BACKOFF = 0.62
+#: The robot makes contact driving straight in from this far behind its contact pose (the planner's
+#: pre-contact distance, ``PushSearchParams.standoff``): a witness must leave it that room.
+PUSH_STANDOFF = 0.3
 #: Start and goal footprints keep at least this much clearance to everything.
 POSE_CLEARANCE = 0.2
 WALL = (0.15, 0.3)          # wall thickness range
@@ -270,6 +274,11 @@ def push_pose(world: World, push: Push) -> tuple[float, float]:
     return (c.x - ux * back - uy * push.offset, c.y - uy * back + ux * push.offset)
 
 
+def precontact_pose(pose: tuple[float, float], unit: tuple[float, float]) -> tuple[float, float]:
+    """Robot centre ``PUSH_STANDOFF`` behind the push pose ``pose`` (pushing along ``unit``)."""
+    return (pose[0] - unit[0] * PUSH_STANDOFF, pose[1] - unit[1] * PUSH_STANDOFF)
+
+
 def spot_behind(world: World, pose: tuple[float, float], unit: tuple[float, float],
                 skip: tuple[str, ...] = (), reach: float = 8.0) -> tuple[float, float] | None:
     """The nearest turning spot straight behind ``pose`` that a free lane joins to it (or None)."""
@@ -292,9 +301,9 @@ def _check_push(world: World, push: Push, index: int, here: int | None, links: _
         return _fail(f"push {index}", f"no box '{push.box}'"), world, None
     u = push.unit
     pose = push_pose(world, push)
-    spot = spot_behind(world, pose, u)
-    if spot is None:
-        return _fail(f"push {index}", "no turning spot behind the push pose"), world, None
+    spot = spot_behind(world, precontact_pose(pose, u), u)
+    if spot is None or not world.is_free(lane_polygon(spot, pose)):
+        return _fail(f"push {index}", "no turning spot behind the pre-contact pose"), world, None
     if not links.joined(here, world.region_of(spot)):
         return _fail(f"approach {index}", "push pose not reachable", grow=index - 1 if index else None), world, None
     dx, dy = u[0] * push.distance, u[1] * push.distance
@@ -506,7 +515,7 @@ def witness_points(scene: dict[str, Any], witness: Witness) -> list[tuple[float,
     for push in witness.pushes:
         u = push.unit
         pose = push_pose(world, push)
-        spot = spot_behind(world, pose, u) or pose
+        spot = spot_behind(world, precontact_pose(pose, u), u) or pose
         end = (pose[0] + u[0] * push.distance, pose[1] + u[1] * push.distance)
         world = world.moved(push.box, u[0] * push.distance, u[1] * push.distance)
         pts += [spot, pose, end, spot_behind(world, end, u) or end]
