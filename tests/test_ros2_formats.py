@@ -199,8 +199,17 @@ def test_commands_decode_as_a_ros2_node_would(tap_and_client):
 def test_liveliness_tokens_of_the_executive(tap_and_client):
     tap, client = tap_and_client
     zid = str(client.session.info.zid())
-    tokens = tap.wait(lambda: [t for t in tap.tokens if f"/{zid}/" in t] if
-                      len([t for t in tap.tokens if f"/{zid}/" in t]) >= 7 else None)
+    # tokens arrive one by one: wait for the node and every endpoint checked below (waiting for a count of
+    # 7 once raced the last subscription's token)
+    expected = {"%cmd_vel", "%arm_controller%commands", "%estop", "%odom", "%joint_states", "%tf", "%tf_static",
+                "%boxes%poses"}
+
+    def all_announced():
+        mine = [t for t in tap.tokens if f"/{zid}/" in t]
+        named = {t.split("/")[9] for t in mine if len(t.split("/")) > 9}
+        return mine if expected <= named and any(t.split("/")[5] == "NN" for t in mine) else None
+
+    tokens = tap.wait(all_announced)
     by_kind = {}
     for tok in tokens:
         parts = tok.split("/")
