@@ -36,8 +36,8 @@ def poses_free_compiled(poses, c, s, grid_bounds, inv, offset, width, offsets, n
         if not _inside(px, py, grid_bounds):
             out[p] = False
             continue
-        code = filter_pose(px, py, c[p], s[p], grid_bounds[0], grid_bounds[1], inv, offset, width, offsets, n_discs,
-                       flat_dist, core_dist, disc_clear, sure, major_is_heading)
+        code = filter_pose(px, py, c[p], s[p], grid_bounds[0], grid_bounds[1], inv, offset, width, offsets,
+                           n_discs, flat_dist, core_dist, disc_clear, sure, major_is_heading)
         if code & FREE:
             out[p] = True
         elif code & BLOCKED:
@@ -57,8 +57,8 @@ def all_free_compiled(poses, c, s, grid_bounds, inv, offset, width, offsets, n_d
         px, py = poses[p, 0], poses[p, 1]
         if not _inside(px, py, grid_bounds):
             return False
-        code = filter_pose(px, py, c[p], s[p], grid_bounds[0], grid_bounds[1], inv, offset, width, offsets, n_discs,
-                       flat_dist, core_dist, disc_clear, sure, major_is_heading)
+        code = filter_pose(px, py, c[p], s[p], grid_bounds[0], grid_bounds[1], inv, offset, width, offsets,
+                           n_discs, flat_dist, core_dist, disc_clear, sure, major_is_heading)
         if code & BLOCKED:
             return False
         open_[p] = code == 0
