@@ -4,6 +4,7 @@ verified push paths and the J_man cost."""
 from __future__ import annotations
 
 import heapq
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -11,14 +12,17 @@ from shapely.geometry import box as shapely_box
 
 from namo_bt.contact import ContactMode
 from namo_bt.geometry import Pose2, footprint_polygon
+from namo_bt.planning.push_search import PushSearchParams
 from namo_bt.planning.relocation import (
     RejectedCandidate,
     Relocation,
     RelocationParams,
     _CandidateQueue,
+    _Planner,
     admissible_modes,
     evaluate_target,
     plan_relocation,
+    reachable_faces,
 )
 from namo_bt.planning.ties import COST_TIE
 from namo_bt.planning.world_nav import NavContext
@@ -59,6 +63,26 @@ def test_target_whose_approach_space_is_occupied_names_the_culprit():
     assert isinstance(out, RejectedCandidate)
     assert out.kind in ("approach_blocked", "push_path_blocked")
     assert "o2" in out.culprits
+
+
+def test_a_face_behind_a_gap_the_robot_passes_only_without_its_margin_is_not_approachable():
+    # a 1 m box in a 2 m long passage: 0.7 m free north of it (the 0.6 m wide robot fits bare, not with its
+    # 0.1 m margin on each side), 0.3 m south. No route reaches the east face: only the west one is
+    # approachable, so a failure says that a pull is what would be needed, not that pushes from the east
+    # failed. The robot starts inside its margin, 5 cm from a wall: that rules out nothing.
+    walls = [{"id": "wall_n", "center": [5.0, 5.1], "size": [2.0, 1.8]},
+             {"id": "wall_s", "center": [5.0, 1.1], "size": [2.0, 2.2]},
+             {"id": "post", "center": [1.0, 4.0], "size": [1.0, 0.4]}]
+    for start in ((1.0, 3.0, 0.0), (1.0, 3.45, 0.0)):
+        world = scene(fixed=walls, movable=[{"id": "o1", "center": [5.0, 3.0], "size": [1.0, 1.0, 0.5]}],
+                      start=start)
+        pl = _Planner(world, "o1", world.robot.start, world.robot.goal, None, (), RelocationParams(), NavContext())
+        assert reachable_faces(pl) == ("west",)
+    # without the margin the north gap is a way round, and the east face counts
+    world = scene(fixed=walls, movable=[{"id": "o1", "center": [5.0, 3.0], "size": [1.0, 1.0, 0.5]}])
+    world = replace(world, planner=replace(world.planner, safety_margin=0.0))
+    pl = _Planner(world, "o1", world.robot.start, world.robot.goal, None, (), RelocationParams(), NavContext())
+    assert set(reachable_faces(pl)) == {"west", "east"}
 
 
 def test_occupied_placement_is_rejected_with_the_occupant():
@@ -283,3 +307,19 @@ def test_targets_outside_the_corridor_that_cannot_beat_the_bound_do_not_end_the_
     assert res.ok and res.corridor_relaxed
     assert res.relocation.J_man < 12.4
     assert res.relocation.target.y > 6.0                     # north, into the goal's room
+
+
+def test_a_push_that_stops_near_a_tight_target_is_searched_again_to_end_on_it():
+    """goal_covered-16008: the box on the goal must go 1.3 m west, which leaves 6 cm between it and the
+    robot's goal footprint. The push search's own tolerance (8 cm, 8 deg) lets the push to that target stop
+    7 cm and 4 deg off, with the goal still covered, and every target failed. A push whose end leaves the
+    route closed is now searched again with tighter tolerances, and the one ending 4 cm off verifies."""
+    scene = load_scene(Path(__file__).parent / "data" / "goal_covered_16008.yaml")
+    res = plan_relocation(scene, "goal_box", scene.robot.start, scene.robot.goal)
+    assert res.ok, [r.detail for r in res.rejected if r.kind == "no_downstream_path"]
+    reloc = res.relocation
+    assert reloc.target.x < 1.0 and reloc.downstream_path                 # pushed west, and the way is open
+    assert reloc.downstream_path[-1].distance_to(scene.robot.goal) < 1e-6
+    from namo_bt.planning.relocation import ON_TARGET_TOLERANCES
+
+    assert ON_TARGET_TOLERANCES[0][0] < PushSearchParams().pos_tol         # tighter than the search's own

@@ -16,10 +16,9 @@ from __future__ import annotations
 import heapq
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import ndimage
 
 from namo_bt.contact import FACES, ContactMode, sticking_motion
 from namo_bt.geometry import Pose2, wrap_angle
@@ -28,6 +27,7 @@ from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.distance_field import distance_transform
 from namo_bt.planning.geodesic import shortest_distances
 from namo_bt.planning.grid import OccupancyGrid, cell_graph
+from namo_bt.planning.robot_reach import reach_cells, reachable_region
 from namo_bt.planning.ties import cell_index
 from namo_bt.pushers import LCR, Pusher
 
@@ -207,8 +207,9 @@ class PushSearch:
         self.box_disc_free = clear + slack > min(size[0], size[1]) / 2.0
         self.robot_disc = min(robot_footprint) / 2.0 + robot_margin
         self.robot_disc_free = clear > self.robot_disc
-        #: least raster clearance of a passable robot-centre cell: the bare footprint's inscribed disc less
-        #: the raster's growth of obstacles (optimistic: a robot inside its safety margin is still legal)
+        #: least raster clearance of a cell the robot's centre may stand on: the bare footprint's inscribed
+        #: disc less the raster's growth of obstacles (a robot inside its margin is legal at a route's ends;
+        #: between them a route keeps the margin too, see :meth:`approachable_modes`)
         self.robot_pass_radius = min(robot_footprint) / 2.0 - (raster.res * math.sqrt(2.0) / 2.0 if exact is not None
                                                                else 0.0)
         hl, hw = size[0] / 2.0, size[1] / 2.0
@@ -304,28 +305,20 @@ class PushSearch:
                 return True
         return False
 
-    def robot_passable(self, occ: np.ndarray) -> np.ndarray:
-        """Cells of raster ``occ`` (same grid as the search's) where the robot's centre may pass, optimistic
-        (see :attr:`robot_pass_radius`): the map :meth:`approachable_modes` wants."""
-        return distance_transform(~occ, self.cancel, "push search") * self.raster.res > self.robot_pass_radius
+    def approachable_modes(self, occ: np.ndarray, robot_pose: Pose2, box_pose: Pose2) -> np.ndarray:
+        """(M,) bool: modes whose pre-contact pose the robot can reach (:mod:`~namo_bt.planning.robot_reach`).
 
-    def approachable_modes(self, world_free: np.ndarray, robot_pose: Pose2, box_pose: Pose2) -> np.ndarray:
-        """(M,) bool: modes whose pre-contact pose lies in the robot's connected free region.
-
-        ``world_free``: free cells for the robot's inscribed disc in the world *with* the box (optimistic:
-        it only rules out faces behind walls or other boxes, the navigation check decides the rest).
+        ``occ``: raster (the search's grid) of the world *with* the box. Optimistic: it only rules out faces
+        behind walls, other boxes or gaps that no route keeping the margin passes; the navigation check
+        decides the rest. All modes when the robot's own cell is not free (nothing can be ruled out).
         """
-        labels, _ = ndimage.label(world_free)
-        ri, rj = self._cell(robot_pose.x, robot_pose.y)
-        lab = labels[ri, rj]
+        clear = distance_transform(~occ, self.cancel, "push search") * self.raster.res
+        region = reachable_region(clear, self._cell(robot_pose.x, robot_pose.y), self.robot_pass_radius,
+                                  self.margin, reach_cells(self.raster.res))
         pre = compose_many(box_pose.as_tuple(), self.table.precontact)
-        out = np.zeros(len(pre), dtype=bool)
-        if lab == 0:
-            return ~out
-        for k, (x, y, _) in enumerate(pre):
-            i, j = self._cell(x, y)
-            out[k] = labels[i, j] == lab
-        return out
+        if region is None:
+            return np.ones(len(pre), dtype=bool)
+        return np.array([bool(region[self._cell(x, y)]) for x, y, _ in pre], dtype=bool)
 
     # --- search --------------------------------------------------------------------------------------
     def heuristic(self, q: tuple[float, float, float], goal: Pose2) -> float:
@@ -380,10 +373,11 @@ class PushSearch:
 
     def search(self, start: Pose2, goal: Pose2, robot_pose: Pose2 | None = None,
                banned_switches: Sequence[tuple[float, float, str]] = (),
-               approachable: np.ndarray | None = None, cancel: CancelChecker | None = None
-               ) -> PushPlan | PushSearchFailure:
+               approachable: np.ndarray | None = None, cancel: CancelChecker | None = None,
+               tolerance: tuple[float, float] | None = None) -> PushPlan | PushSearchFailure:
         """Weighted A* from ``start`` to within tolerance of ``goal``. ``approachable``: (M,) bool, modes
-        the robot can reach first (see :meth:`approachable_modes`).
+        the robot can reach first (see :meth:`approachable_modes`). ``tolerance``: (m, rad) instead of the
+        parameters' ``pos_tol``/``yaw_tol`` (a tighter one where a few centimetres off the target matter).
 
         ``banned_switches``: (x, y, face) — no switch to ``face`` with the box within BAN_RADIUS of (x, y)
         (switches that the navigation check found unreachable; the search is re-run lazily without them).
@@ -391,7 +385,7 @@ class PushSearch:
         The search is bounded by its expansion budget only, so its answer depends on the inputs alone.
         ``cancel`` is polled every CANCEL_CHECK_EVERY expansions (:class:`~namo_bt.planning.cancel.PlanningCancelled`).
         """
-        p = self.p
+        p = self.p if tolerance is None else replace(self.p, pos_tol=tolerance[0], yaw_tol=tolerance[1])
         if not self.can_turn and abs(wrap_angle(goal.yaw - start.yaw)) > p.yaw_tol:
             return PushSearchFailure("cannot_turn", 0)
         tab = self.table
@@ -467,7 +461,7 @@ class PushSearch:
                 # switching needs the new mode's contact and pre-contact poses free at q
                 ok &= rob[:n_modes] & (same | (rob[n_modes:2 * n_modes] & rob[2 * n_modes:]))
             if math.hypot(goal.x - q[0], goal.y - q[1]) < max_step + p.pos_tol:
-                partial = self._partial_step(q, m_prev, start_ok, goal)
+                partial = self._partial_step(q, m_prev, start_ok, goal, p)
                 if partial is not None:
                     mi, qn = partial
                     cost = self.alpha * math.hypot(qn[0] - q[0], qn[1] - q[1])
@@ -517,8 +511,8 @@ class PushSearch:
                 heapq.heappush(open_heap, (gn + p.heuristic_weight * hn, gn, counter, kn, mi))
         return PushSearchFailure("exhausted", expansions)
 
-    def _partial_step(self, q: tuple[float, float, float], m_prev: int, start_ok: np.ndarray, goal: Pose2
-                      ) -> tuple[int, tuple[float, float, float]] | None:
+    def _partial_step(self, q: tuple[float, float, float], m_prev: int, start_ok: np.ndarray, goal: Pose2,
+                      p: PushSearchParams) -> tuple[int, tuple[float, float, float]] | None:
         """A shorter last step that ends within tolerance of ``goal`` (current mode, or a first mode), the
         one ending closest; its box and contact poses are checked like a whole step. None if there is none."""
         tab = self.table
@@ -528,7 +522,7 @@ class PushSearch:
         poses = compose_many(q, local)
         err = np.hypot(poses[:, 0] - goal.x, poses[:, 1] - goal.y)
         yaw_err = np.abs(np.mod(poses[:, 2] - goal.yaw + math.pi, 2.0 * math.pi) - math.pi)
-        within = np.flatnonzero((err <= self.p.pos_tol) & (yaw_err <= self.p.yaw_tol))
+        within = np.flatnonzero((err <= p.pos_tol) & (yaw_err <= p.yaw_tol))
         if len(within) == 0:
             return None
         order = within[np.argsort(err[within], kind="stable")]

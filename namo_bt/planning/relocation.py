@@ -52,6 +52,12 @@ from namo_bt.planning.world_nav import NavContext
 from namo_bt.pushers import Pusher, pusher_capability
 from namo_bt.scene import OVERLAP_TOLERANCE, Scene
 
+#: (m, rad) tolerances, tighter and tighter, that a push is searched for again when one that ended merely
+#: within the push search's own tolerance left the route closed: near a wall, the few centimetres between
+#: the target and where the push stopped can be all the room the route has (a goal box left 7 cm from its
+#: target still covers the goal). Halving each time: a tight end needs more expansions, within the budget.
+ON_TARGET_TOLERANCES = ((0.04, math.radians(4.0)), (0.02, math.radians(2.0)))
+
 REJECTION_KINDS = ("out_of_bounds", "placement_occupied", "in_route_corridor", "push_path_blocked",
                    "approach_blocked", "switch_unreachable", "no_downstream_path", "over_cost_bound")
 
@@ -215,9 +221,8 @@ class _Planner:
         check_cancel(nav.cancel, "relocation")
         full = ObstacleRaster(world.bounds, polys + [self.box.polygon], resolution=0.05, cancel=nav.cancel)
         check_cancel(nav.cancel, "relocation")
-        free = self.search.robot_passable(full.occ)
-        check_cancel(nav.cancel, "relocation")      # a distance transform, then a labelling, of the map
-        self.approachable = self.search.approachable_modes(free, robot_pose, self.box.pose)
+        check_cancel(nav.cancel, "relocation")      # a distance transform, labelling and dilations of the map
+        self.approachable = self.search.approachable_modes(full.occ, robot_pose, self.box.pose)
         self._separation: tuple[str, ...] | None = None
         #: relocations whose J_man reaches this cannot make the hypothesis beat the best plan in hand
         self.cost_bound = math.inf
@@ -242,8 +247,7 @@ class _Planner:
         def reaches(without: set[str]) -> bool:
             polys = fixed_polys + [m.polygon for m in self.others if m.id not in without] + [self.box.polygon]
             occ = ObstacleRaster(self.world.bounds, polys, resolution=0.05, cancel=self.nav.cancel).occ
-            free = self.search.robot_passable(occ)
-            return bool((self.search.approachable_modes(free, self.robot_pose, self.box.pose) & usable).any())
+            return bool((self.search.approachable_modes(occ, self.robot_pose, self.box.pose) & usable).any())
 
         single = tuple(m.id for m in self.others if reaches({m.id}))
         if single:
@@ -329,10 +333,31 @@ class _Planner:
                 return RejectedCandidate(target, "over_cost_bound", (),
                                          f"J_man >= {bound:.2f}: cannot beat the best plan (bound {self.cost_bound:.2f})")
             out = self.verify(target, found)
+            if isinstance(out, RejectedCandidate) and out.kind == "no_downstream_path":
+                return self._retry_on_target(target, found, banned, out)
             if isinstance(out, Relocation) or out.kind != "switch_unreachable" or self._failed_switch is None:
                 return out
             banned.append(self._failed_switch)
         return out
+
+    def _retry_on_target(self, target: Pose2, found: PushPlan, banned: Sequence[tuple[float, float, str]],
+                         rejected: RejectedCandidate) -> Relocation | RejectedCandidate:
+        """Search again, with each tighter tolerance in ON_TARGET_TOLERANCES that ``found``'s end misses,
+        for a push that ends nearer ``target`` when the route from where ``found`` ended is closed; the
+        first verified one is the answer, the first rejection stands otherwise."""
+        end = found.poses[-1]
+        for pos_tol, yaw_tol in ON_TARGET_TOLERANCES:
+            if end.distance_to(target) <= pos_tol and abs(wrap_angle(end.yaw - target.yaw)) <= yaw_tol:
+                continue
+            tight = self.search.search(self.box.pose, target, self.robot_pose, banned, self.approachable,
+                                       cancel=self.nav.cancel, tolerance=(pos_tol, yaw_tol))
+            if isinstance(tight, PushSearchFailure) or self.push_lower_bound(tight) >= self.cost_bound:
+                continue
+            again = self.verify(target, tight)
+            if isinstance(again, Relocation):
+                return again
+            end = tight.poses[-1]
+        return rejected
 
     def push_lower_bound(self, plan: PushPlan) -> float:
         """A lower bound on J_man of a relocation along ``plan``: its object travel and switches, and the
