@@ -13,8 +13,9 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
-from namo_bt.skills.link import Observation
+from namo_bt.skills.link import Observation, observed_scene
 from namo_bt.skills.push_task import PushTask
+from shapely.ops import unary_union
 
 from namo_bt.contact import (
     FACES,
@@ -206,3 +207,33 @@ def first_mode(task: PushTask, box: Pose2, target: Pose2, final: Pose2 | None = 
         preferred = min(close, key=lambda f: abs(wrap_angle(push_heading(goal, f) - direction)))
     dec = select_mode(box, task.box_size, target, preferred, task.config.mode_params)
     return task.pusher.restrict(dec.mode)
+
+
+# --------------------------------------------------------------------------------------------------
+# backing away
+# --------------------------------------------------------------------------------------------------
+
+#: Step (m) at which a straight backward motion is checked for room.
+BACKING_STEP = 0.02
+
+
+def free_backing_distance(task: PushTask, obs: Observation, wanted: float) -> float:
+    """How far (m, at most ``wanted``) the base can back straight away from where it stands without coming
+    nearer anything but the pushed box than the scene's safety margin (or than it already is, when it
+    stands closer). A blind back-off sweeps what stands behind: a distractor box beside the pushing pose."""
+    world = observed_scene(task.scene, obs)
+    others = [f.polygon for f in world.fixed] + [m.polygon for m in world.movable if m.id != task.box_id]
+    behind = unary_union(others + [world.bounds_polygon.exterior])
+    footprint = world.robot.footprint
+
+    def clearance(d: float) -> float:
+        return float(footprint_polygon(obs.base.compose(-d, 0.0), footprint).distance(behind))
+
+    keep = min(world.planner.safety_margin, clearance(0.0))
+    free = 0.0
+    for k in range(1, math.ceil(wanted / BACKING_STEP) + 1):
+        d = min(wanted, k * BACKING_STEP)
+        if clearance(d) < keep - 1e-6:
+            break
+        free = d
+    return free

@@ -8,6 +8,7 @@ runs in a worker thread unless ``PushConfig.async_planning`` is off (reproducibl
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
@@ -15,7 +16,13 @@ from enum import StrEnum
 
 from namo_bt.skills.drive import PathFollower
 from namo_bt.skills.link import Observation, observed_scene
-from namo_bt.skills.push_geometry import box_clearance, pre_contact_pose, pusher_depth, pusher_lateral_error
+from namo_bt.skills.push_geometry import (
+    box_clearance,
+    free_backing_distance,
+    pre_contact_pose,
+    pusher_depth,
+    pusher_lateral_error,
+)
 from namo_bt.skills.push_task import PhaseTick, PushTask, failed, ready_posture, stow_command, succeeded
 from namo_bt.skills.push_tracker import PusherTracker
 from py_trees.common import Status
@@ -181,7 +188,12 @@ class ContactPhase:
 
 
 class BackOffPhase:
-    """Drive straight backward with the arm stowed: ``clearance`` m from the box, or ``distance`` m travelled."""
+    """Drive straight backward with the arm stowed: ``clearance`` m from the box, or ``distance`` m travelled,
+    but never nearer anything behind than the safety margin (:func:`free_backing_distance`, decided when
+    the phase starts): with no room behind it stops short and succeeds, and the next plan starts there."""
+
+    #: how far beyond ``clearance`` a back-off by clearance may need to travel (m): the room looked for
+    CLEARANCE_TRAVEL = 0.5
 
     def __init__(self, task: PushTask, clearance: float | None = None, distance: float | None = None,
                  timeout: float | None = None) -> None:
@@ -191,6 +203,7 @@ class BackOffPhase:
         self.timeout = task.config.backoff_timeout if timeout is None else timeout
         self._start: Pose2 | None = None
         self._t0 = 0.0
+        self._room = math.inf          # how far it may back (m), from the world when it starts
 
     def _done(self, obs: Observation, travelled: float) -> bool:
         if self.distance is not None and travelled >= self.distance:
@@ -201,9 +214,13 @@ class BackOffPhase:
     def tick(self, obs: Observation) -> PhaseTick:
         if self._start is None:
             self._start, self._t0 = obs.base, obs.time
+            wanted = self.distance if self.distance is not None else (self.clearance or 0.0) + self.CLEARANCE_TRAVEL
+            self._room = free_backing_distance(self.task, obs, wanted)
         travelled = obs.base.distance_to(self._start)
         if self._done(obs, travelled):
             return succeeded(stow_command(), f"backed off {travelled:.2f} m")
+        if travelled >= self._room:
+            return succeeded(stow_command(), f"backed off {travelled:.2f} m (no more room behind)")
         if obs.time - self._t0 > self.timeout:
             return failed(f"could not back off (travelled {travelled:.2f} m)")
         v = -self.task.config.backoff_speed
