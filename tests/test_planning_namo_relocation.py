@@ -323,3 +323,21 @@ def test_a_push_that_stops_near_a_tight_target_is_searched_again_to_end_on_it():
     from namo_bt.planning.relocation import ON_TARGET_TOLERANCES
 
     assert ON_TARGET_TOLERANCES[0][0] < PushSearchParams().pos_tol         # tighter than the search's own
+
+
+def test_a_relocation_asked_again_in_the_same_world_is_answered_from_memory():
+    """The dependency expansion asks for the same box in the same world many times (willow_garage_multi_shape:
+    dozens of repeats of a search of seconds). The second answer is the first one's, without searching; a
+    change of the world, the robot pose or the bound is a new question."""
+    world = scene(fixed=[{"id": "wall", "center": [7.0, 3.0], "size": [0.2, 4.0]}],
+                  movable=[{"id": "o1", "center": [3.0, 3.0], "size": BOX}])
+    nav = NavContext()
+    first = plan_relocation(world, "o1", world.robot.start, world.robot.goal, nav=nav)
+    queries = nav.queries
+    again = plan_relocation(world, "o1", world.robot.start, world.robot.goal, nav=nav)
+    assert nav.queries == queries and again.relocation == first.relocation
+    again.rejected.append(None)                                   # the caller's copy, not the memo's
+    assert None not in plan_relocation(world, "o1", world.robot.start, world.robot.goal, nav=nav).rejected
+    moved = world.with_movable_pose("o1", Pose2(3.0, 3.2, 0.0))
+    plan_relocation(moved, "o1", world.robot.start, world.robot.goal, nav=nav)
+    assert nav.queries > queries

@@ -46,6 +46,7 @@ from namo_bt.planning.push_search import (
     PushSearchParams,
     compose_many,
 )
+from namo_bt.planning.relocation_memo import recall, relocation_key
 from namo_bt.planning.slide_clearance import slide_clearance
 from namo_bt.planning.ties import COST_TIE, rank_with_ties
 from namo_bt.planning.world_nav import NavContext
@@ -481,6 +482,25 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
     params = params or RelocationParams()
     nav = nav or NavContext(planner=planner, seed=seed)
     check_cancel(nav.cancel, "relocation")
+    key = relocation_key(world, obstacle_id, robot_pose, next_goal, protect, ignore, params, exclude_targets,
+                         cost_bound)
+    known = recall(nav.relocations, key)
+    if known is not None:
+        if progress:
+            progress(f"relocate {obstacle_id}: asked before in this very world; the same answer "
+                     f"({len(known.alternatives)} feasible)")
+        return known
+    out = _plan_relocation(world, obstacle_id, robot_pose, next_goal, protect, ignore, params, nav,
+                           exclude_targets, progress, cost_bound)
+    nav.relocations[key] = recall({key: out}, key)
+    return out
+
+
+def _plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal: Pose2, protect: Polygon | None,
+                     ignore: Sequence[str], params: RelocationParams, nav: NavContext,
+                     exclude_targets: Sequence[Pose2], progress: Callable[[str], None] | None,
+                     cost_bound: float) -> RelocationResult:
+    """:func:`plan_relocation` for a question not asked before."""
     pl = _Planner(world, obstacle_id, robot_pose, next_goal, protect, ignore, params, nav)
     pl.cost_bound = cost_bound
     out = _search_relaxing_corridor(pl, protect, exclude_targets, progress)

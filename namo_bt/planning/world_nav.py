@@ -39,6 +39,8 @@ class NavContext:
     _fixed: dict = field(default_factory=dict, repr=False)
     pruned: int = 0
     _stamp_cache: dict = field(default_factory=dict, repr=False)   # rasterised boxes by pose
+    #: relocation searches of this planning call by their question (namo_bt.planning.relocation_memo)
+    relocations: dict = field(default_factory=dict, repr=False)
     #: the caller's cancel checker (:mod:`namo_bt.planning.cancel`), polled by every query of this context
     cancel: CancelChecker | None = field(default=None, repr=False)
     #: the Hybrid A* passes of every query (None: the planner's defaults; see namo_bt.planning.settings)
