@@ -11,7 +11,7 @@ from shapely.ops import unary_union
 from namo_bt.geometry import Pose2
 from namo_bt.planning.grid import OccupancyGrid
 from namo_bt.planning.navigation import check_density, path_length, plan_path
-from namo_bt.planning.ompl_planner import plan_ompl
+from namo_bt.planning.ompl_planner import SHALLOW, plan_ompl
 
 FOOTPRINT = (0.9, 0.6)
 MARGIN = 0.05
@@ -79,3 +79,34 @@ def test_ompl_bitstar_variant_finds_a_valid_path():
     assert status == "ok"
     path = [Pose2(*p) for p in poses]
     assert grid.path_free(path, FOOTPRINT, MARGIN)
+
+
+def test_ompl_paths_are_drivable_turns_on_the_spot_and_shallow_drives():
+    """A tracked base cannot slide sideways: every step of an OMPL path turns on the spot or moves within
+    SHALLOW of its heading (forwards or backwards) at both ends. OMPL's own SE(2) motions slide x, y and
+    yaw together (the against_wall-16002 fallback path went 2 m east while turning 117 degrees, and the
+    follower stalled against the wall)."""
+    def undrivable_steps(poses) -> int:
+        bad = 0
+        for (x0, y0, t0), (x1, y1, t1) in zip(poses[:-1], poses[1:], strict=True):
+            if math.hypot(x1 - x0, y1 - y0) < 1e-9:
+                continue                                         # a turn on the spot
+            heading = math.atan2(y1 - y0, x1 - x0)
+            off = [min(abs(math.remainder(heading - t, 2 * math.pi)),
+                       abs(math.remainder(heading - t + math.pi, 2 * math.pi))) for t in (t0, t1)]
+            bad += max(off) > SHALLOW + 1e-6
+        return bad
+
+    sliding = 0
+    for name in ("open-room", "gap-1.0-fits", "corner-1.3-fits"):
+        grid, start, goal, _ = QUERIES[name]
+        for drivable in (True, False):
+            status, poses, reason = plan_ompl(grid, start, goal, FOOTPRINT, MARGIN, time_limit=5.0, seed=1,
+                                              drivable=drivable)
+            assert status == "ok", reason
+            assert grid.all_free(poses, FOOTPRINT, MARGIN)
+            if drivable:
+                assert undrivable_steps(poses) == 0, name
+            else:
+                sliding += undrivable_steps(poses)
+    assert sliding > 0                                           # the check can fail: SE(2) paths do slide

@@ -7,15 +7,24 @@ its effort budget (``max_checks`` state + motion checks; seeded, so reproducible
 net the status is ``timeout``. Uniform sampling rarely threads a door only ~10 cm wider than
 the footprint within a second or two; Hybrid A* is the planner for such queries, OMPL the cross-check. Optionally (default on) a cheap necessary condition (the
 footprint centre must have clearance of at least half the short side along the way) proves ``no_path``.
+
+Motions are what a tracked (differential) base drives (``drivable``, the default): between two states
+whose joining line stays within SHALLOW of the heading at both ends, the robot drives it as a gentle
+curve (a lane change, which the path follower tracks); between any other two, it turns on the spot to the
+line (facing along it, or away from it when it backs up, whichever turns less), drives straight, and turns
+on the spot to the second state's heading. OMPL's own SE(2) interpolation slides x, y and yaw together
+(2 m sideways while turning 117 degrees, say), which a tracked base cannot follow; ``drivable=False``
+keeps it (a cross-check of feasibility only).
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
-from namo_bt.geometry import Pose2
+from namo_bt.geometry import Pose2, wrap_angle
 from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.grid import MAX_ROT_STEP, OccupancyGrid, centre_connected, densify_poses
 
@@ -35,16 +44,44 @@ def _ompl():
     return _OMPL
 
 
+#: A motion whose direction stays within this angle (rad) of the robot's heading (forward or backward) at
+#: both ends is driven as it is, a gentle curve such as a lane change that the path follower tracks;
+#: any other is made a turn on the spot, a straight drive and a turn on the spot.
+SHALLOW = math.radians(20.0)
+
+
+def _shallow(a: Pose2, b: Pose2, direction: float) -> bool:
+    """Whether the travel ``direction`` a -> b is within SHALLOW of the heading axis at both ends."""
+    return all(min(abs(wrap_angle(direction - t)), abs(wrap_angle(direction - t + math.pi))) <= SHALLOW
+               for t in (a.yaw, b.yaw))
+
+
+def drivable_poses(path: list[Pose2]) -> list[Pose2]:
+    """``path`` with each motion between two poses made drivable by a tracked base: kept when it is shallow
+    (see SHALLOW), else a turn on the spot, a straight drive (forward or backward, whichever needs less
+    turning) and a turn on the spot (the corner poses inserted)."""
+    out = [path[0]]
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        if math.hypot(b.x - a.x, b.y - a.y) > 1e-9:
+            ahead = math.atan2(b.y - a.y, b.x - a.x)
+            if not _shallow(a, b, ahead):
+                behind = wrap_angle(ahead + math.pi)
+                cost = {h: abs(wrap_angle(h - a.yaw)) + abs(wrap_angle(b.yaw - h)) for h in (ahead, behind)}
+                heading = min(cost, key=cost.get)
+                out += [Pose2(a.x, a.y, heading), Pose2(b.x, b.y, heading)]
+        out.append(b)
+    return out
+
+
 def _make_motion_validator(ob, si, grid: OccupancyGrid, footprint, margin, step: float, rot: float,
-                           checks: list[int]):
+                           checks: list[int], drivable: bool):
     class GridMotionValidator(ob.MotionValidator):
-        """Checks a straight SE(2) motion with the grid's densified footprint test."""
+        """Checks a motion (drivable or straight SE(2)) with the grid's densified footprint test."""
 
         def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL's name)
             checks[0] += 1
-            a = Pose2(s1.getX(), s1.getY(), s1.getYaw())
-            b = Pose2(s2.getX(), s2.getY(), s2.getYaw())
-            dense = densify_poses([a, b], step, rot)
+            way = [Pose2(s1.getX(), s1.getY(), s1.getYaw()), Pose2(s2.getX(), s2.getY(), s2.getYaw())]
+            dense = densify_poses(drivable_poses(way) if drivable else way, step, rot)
             return grid.all_free(dense, footprint, margin)
 
     return GridMotionValidator(si)
@@ -52,9 +89,11 @@ def _make_motion_validator(ob, si, grid: OccupancyGrid, footprint, margin, step:
 
 def plan_ompl(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[float, float], margin: float,
               time_limit: float, seed: int = 0, planner: str = "rrtconnect", precheck: bool = True,
-              max_checks: int = 40000, cancel: CancelChecker | None = None) -> tuple[str, np.ndarray, str]:
+              max_checks: int = 40000, cancel: CancelChecker | None = None, drivable: bool = True
+              ) -> tuple[str, np.ndarray, str]:
     """Solve one query with OMPL; returns (status, dense (N, 3) poses, reason). ``cancel`` ends the solve
-    through its termination condition and then raises :class:`~namo_bt.planning.cancel.PlanningCancelled`."""
+    through its termination condition and then raises :class:`~namo_bt.planning.cancel.PlanningCancelled`.
+    ``drivable``: motions are turn, drive straight, turn (see the module's docstring)."""
     check_cancel(cancel, "OMPL")
     ob, og, ou = _ompl()          # the first import is one ~30-50 ms call
     check_cancel(cancel, "OMPL")
@@ -89,15 +128,16 @@ def plan_ompl(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[f
         return grid.footprint_free(Pose2(s.getX(), s.getY(), s.getYaw()), footprint, margin)
 
     ss.setStateValidityChecker(valid)
-    validator = _make_motion_validator(ob, si, grid, footprint, margin, step, rot, checks)
+    validator = _make_motion_validator(ob, si, grid, footprint, margin, step, rot, checks, drivable)
     si.setMotionValidator(validator)
-    s0 = space.allocState()
-    s0.setXY(start.x, start.y)
-    s0.setYaw(start.yaw)
-    s1 = space.allocState()
-    s1.setXY(goal.x, goal.y)
-    s1.setYaw(goal.yaw)
-    ss.setStartAndGoalStates(s0, s1)
+    starts = _lead_ins(grid, start, footprint, margin, step, rot) if drivable else [start]
+    goals = _lead_ins(grid, goal, footprint, margin, step, rot) if drivable else [goal]
+    for p in starts:
+        ss.addStartState(_state(space, p))
+    targets = ob.GoalStates(si)
+    for p in goals:
+        targets.addState(_state(space, p))
+    ss.setGoal(targets)
     if planner == "bitstar":
         pl = og.BITstar(si)
         pl.setStopOnSolnImprovement(True)
@@ -122,12 +162,49 @@ def plan_ompl(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[f
         why = f"its budget of {budget} checks" if checks[0] >= budget else f"the time limit of {time_limit:g} s"
         return "timeout", np.zeros((0, 3)), (f"OMPL {planner} found no path within {why} "
                                              f"({result.asString()})")
-    path = og.PathGeometric(ss.getSolutionPath())
-    simplifier = og.PathSimplifier(si)
-    simplifier.simplifyMax(path)
+    found = og.PathGeometric(ss.getSolutionPath())
+    raw = _poses_of(found, start, goal, starts, goals)
+    path = og.PathGeometric(found)
+    og.PathSimplifier(si).simplifyMax(path)
+    # the simplifier may split a motion at an interpolated state, whose drivable pieces were never checked:
+    # the simplified path is taken only when all of it passes the grid test, else the one the planner built
+    for states in (_poses_of(path, start, goal, starts, goals), raw):
+        dense = densify_poses(drivable_poses(states) if drivable else states, step, rot)
+        if grid.all_free(dense, footprint, margin):
+            return "ok", dense, ""
+    return "no_path", np.zeros((0, 3)), "OMPL returned a path that fails the grid check"
+
+
+#: Distances (m) along a start's or goal's heading at which a drivable search may also begin or end: a pose
+#: beside a wall, where the robot cannot turn, is left and entered by a straight drive (Hybrid A* finds
+#: those with its analytic shots; sampled states almost never lie on that line).
+LEAD_DISTANCES = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
+
+
+def _lead_ins(grid: OccupancyGrid, pose: Pose2, footprint, margin: float, step: float, rot: float) -> list[Pose2]:
+    """``pose`` and the poses LEAD_DISTANCES ahead of and behind it whose straight drive to it is free."""
+    out = [pose]
+    for sign in (1.0, -1.0):
+        for d in LEAD_DISTANCES:
+            p = pose.compose(sign * d, 0.0)
+            if not grid.all_free(densify_poses([pose, p], step, rot), footprint, margin):
+                break
+            out.append(p)
+    return out
+
+
+def _state(space, pose: Pose2):
+    s = space.allocState()
+    s.setXY(pose.x, pose.y)
+    s.setYaw(pose.yaw)
+    return s
+
+
+def _poses_of(path, start: Pose2, goal: Pose2, starts: list[Pose2], goals: list[Pose2]) -> list[Pose2]:
+    """The states of an OMPL path as poses from exactly ``start`` to exactly ``goal``: the path begins at one
+    of ``starts`` and ends at one of ``goals`` (the straight leads of :func:`_lead_ins`), which are joined."""
     states = [Pose2(s.getX(), s.getY(), s.getYaw()) for s in path.getStates()]
-    states[0], states[-1] = start, goal
-    dense = densify_poses(states, step, rot)
-    if not grid.all_free(dense, footprint, margin):
-        return "no_path", np.zeros((0, 3)), "OMPL returned a path that fails the grid check"
-    return "ok", dense, ""
+    first = min(starts, key=lambda p: p.distance_to(states[0]) + abs(wrap_angle(p.yaw - states[0].yaw)))
+    last = min(goals, key=lambda p: p.distance_to(states[-1]) + abs(wrap_angle(p.yaw - states[-1].yaw)))
+    states[0], states[-1] = first, last
+    return ([start] if first is not start else []) + states + ([goal] if last is not goal else [])
