@@ -145,6 +145,13 @@ def test_fuzz_mutated_mission_only_raises_load_errors(edits):
     _check(data)
 
 
+def test_an_unknown_declared_encoding_is_a_load_error():
+    # found by the fuzz test above: expat raised LookupError for encoding="xUTF-8"
+    data = b'<?xml version="1.0" encoding="xUTF-8"?>\n<root BTCPP_format="4"/>'
+    with pytest.raises(LoadError, match="malformed XML: unknown encoding"):
+        load_tree_bytes(data, "fuzz.xml", REGISTRY)
+
+
 NAMES = ["Sequence", "Fallback", "ReactiveSequence", "Parallel", "Inverter", "Retry", "Timeout", "Navigate",
          "AlwaysSuccess", "ForEachRelocation", "IfThenElse", "SubTree", "Bogus"]
 ATTRS = st.dictionaries(st.sampled_from(["name", "num_attempts", "msec", "ID", "route", "success_count", "_x"]),

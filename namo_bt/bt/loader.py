@@ -163,6 +163,8 @@ def parse_xml(data: bytes, file: str) -> Element:
         raise LoadError(file, exc.lineno, None, f"malformed XML: {xml.parsers.expat.errors.messages[exc.code]}") from None
     except RecursionError:
         raise LoadError(file, parser.CurrentLineNumber, None, "document too deeply nested") from None
+    except LookupError as exc:          # an XML declaration naming an encoding Python does not know
+        raise LoadError(file, 1, None, f"malformed XML: {exc}") from None
     if not result:
         raise LoadError(file, 0, None, "empty document")
     return result[0]
