@@ -46,7 +46,7 @@ from namo_bt.planning.push_search import (
     PushSearchParams,
     compose_many,
 )
-from namo_bt.planning.relocation_memo import recall, relocation_key
+from namo_bt.planning.relocation_memo import recall, relocation_key, remember
 from namo_bt.planning.slide_clearance import slide_clearance
 from namo_bt.planning.ties import COST_TIE, rank_with_ties
 from namo_bt.planning.world_nav import NavContext
@@ -492,7 +492,7 @@ def plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal
         return known
     out = _plan_relocation(world, obstacle_id, robot_pose, next_goal, protect, ignore, params, nav,
                            exclude_targets, progress, cost_bound)
-    nav.relocations[key] = recall({key: out}, key)
+    remember(nav.relocations, key, out)
     return out
 
 

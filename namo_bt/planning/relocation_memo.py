@@ -39,9 +39,16 @@ def relocation_key(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal:
             tuple(t.as_tuple() for t in exclude_targets), cost_bound)
 
 
+def _copy(result: RelocationResult) -> RelocationResult:
+    return replace(result, rejected=list(result.rejected), alternatives=list(result.alternatives))
+
+
 def recall(memo: dict, key: Hashable) -> RelocationResult | None:
     """A copy of the remembered answer to ``key`` (None: not asked before)."""
     found = memo.get(key)
-    if found is None:
-        return None
-    return replace(found, rejected=list(found.rejected), alternatives=list(found.alternatives))
+    return None if found is None else _copy(found)
+
+
+def remember(memo: dict, key: Hashable, result: RelocationResult) -> None:
+    """Keep a copy of ``result`` as the answer to ``key`` (the caller keeps its own to extend)."""
+    memo[key] = _copy(result)
