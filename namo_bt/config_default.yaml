@@ -67,6 +67,7 @@ navigation:  # the planner's navigation queries
   time_limit: 30.0  # wall-clock safety net per query (s); effort budgets decide the answer
   grid_resolution: 0.05  # occupancy grid cell size (m)
   max_reference_paths: 3  # reference paths (all movables removed) tried for NAMO hypotheses
+  relaxed_margins: [0.5, 0.25, 0.0]  # fractions of the safety margin tried, in order, when the fixed obstacles leave no route that keeps it ([]: never)
 
 dependencies:  # the effort of one dependency expansion (a key blocker that cannot be relocated directly)
   max_hypotheses: 6  # hypotheses verified, over all reasoners

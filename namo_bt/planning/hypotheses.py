@@ -63,6 +63,7 @@ class NamoPlan:
     reference_paths: list[ReferencePath] = field(default_factory=list)
     nav_queries: int = 0
     pusher: str = "lcr"                     # the pusher the relocations were planned for
+    margin_relaxed_from: float | None = None    # the scene's safety margin, when no route kept it (scene has the used one)
 
     def _pusher_note(self) -> str:
         return "" if self.pusher == "lcr" else f" (pusher {self.pusher})"
@@ -81,7 +82,16 @@ class NamoPlan:
         }
         if self.pusher != "lcr":
             out["pusher"] = self.pusher
+        if self.margin_relaxed_from is not None:
+            out["safety_margin"] = {"scene": self.margin_relaxed_from, "used": self.scene.planner.safety_margin}
         return out
+
+    def margin_note(self) -> str:
+        """One line saying that (and how far) the safety margin was relaxed, or ''."""
+        if self.margin_relaxed_from is None:
+            return ""
+        return (f"safety margin relaxed from {self.margin_relaxed_from:g} m to {self.scene.planner.safety_margin:g} m: "
+                "the fixed obstacles leave no route that keeps the scene's margin")
 
     def table(self) -> str:
         """A Table-I-like summary: one row per hypothesis, the selected one marked with '*'."""
@@ -105,5 +115,7 @@ class NamoPlan:
             rows.append(f"no feasible hypothesis ({reasons})")
         else:
             rows.append(f"selected: {sel.label} (J_total {sel.J_total:.2f})")
+        if self.margin_relaxed_from is not None:
+            rows.append(self.margin_note())
         rows.append(f"planning time: {self.timing_s.get('total', 0.0):.2f} s")
         return "\n".join(rows)

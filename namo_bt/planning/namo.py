@@ -20,6 +20,7 @@ key blockers, relocation of a blocker list, dependency expansion); the expander 
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 from namo_bt.planning.cancel import CancelChecker
@@ -71,7 +72,40 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
                            settings=settings)
     refs = settings.navigation.max_reference_paths if max_reference_paths is None else max_reference_paths
     plan = decide_detour_or_interact(scene, ctx, prune=prune, max_reference_paths=refs)
+    if plan.selected is None and not plan.reference_paths:
+        for fraction in settings.navigation.relaxed_margins:
+            relaxed = _relaxed_margin_plan(scene, fraction, settings, prune, refs,
+                                           dict(planner=planner, seed=seed, params=params, pusher=pusher,
+                                                nav_time_limit=nav_time_limit, expander=expander,
+                                                progress=progress, cancel=cancel, settings=settings))
+            if relaxed is not None:
+                relaxed.nav_queries += plan.nav_queries
+                plan = relaxed
+                break
     total = time.perf_counter() - t0
     plan.timing_s = {"total": total}
     ctx.progress(f"done in {total:.2f} s ({plan.nav_queries} navigation queries)")
+    return plan
+
+
+def _relaxed_margin_plan(scene: Scene, fraction: float, settings: PlanningSettings, prune: bool, refs: int,
+                         context_args: dict) -> NamoPlan | None:
+    """The plan of ``scene`` with its safety margin scaled by ``fraction``, or None when the fixed obstacles
+    leave no route even with that margin (or it is no smaller than the scene's).
+
+    A margin is a preference (the way Nav2's inflation is a cost around the lethal footprint); only an
+    overlap is a collision. So a world whose only ways are narrower than footprint + margin is planned
+    with the largest margin of ``navigation.relaxed_margins`` that lets a route through, and the plan
+    records both margins (:attr:`NamoPlan.margin_relaxed_from`)."""
+    margin = scene.planner.safety_margin
+    relaxed = round(margin * fraction, 4)
+    if relaxed >= margin:
+        return None
+    world = dataclasses.replace(scene, planner=dataclasses.replace(scene.planner, safety_margin=relaxed))
+    ctx = planning_context(world, **context_args)
+    ctx.progress(f"no route keeps the {margin:g} m safety margin: trying {relaxed:g} m")
+    if not ctx.nav.plan(world.without_movables(), world.robot.start, world.robot.goal).ok:
+        return None
+    plan = decide_detour_or_interact(world, ctx, prune=prune, max_reference_paths=refs)
+    plan.margin_relaxed_from = margin
     return plan

@@ -23,6 +23,7 @@ class NavigationParams:
     time_limit: float = 30.0          # wall-clock safety net per query (s); effort budgets decide the answer
     grid_resolution: float = 0.05     # occupancy grid cell size (m)
     max_reference_paths: int = 3      # reference paths (all movables removed) tried for NAMO hypotheses
+    relaxed_margins: tuple[float, ...] = (0.5, 0.25, 0.0)  # fractions of the safety margin tried, in order, when the fixed obstacles leave no route that keeps it ([]: never)
 
 
 @dataclass(frozen=True)
