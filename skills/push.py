@@ -49,6 +49,7 @@ class PushWithSwitchingSkill(RobotSkill):
         if mode is None:
             raise ValueError(f"{self.name}: no contact mode (run MakeContact first)")
         self._configured(ctx)
+        ctx.task.bystanders.restart((relocation.obstacle, relocation.start.as_tuple(), relocation.target.as_tuple()))
         self._published = mode
         segment = self.ports.get("segment", None)
         handover, ctx.handover = ctx.handover, None

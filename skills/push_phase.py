@@ -183,6 +183,10 @@ class PushPhase:
                 self.path = densify_object_path([self._start, *self.path], self.task.config.path_step)[1:]
         if self.switch is not None:
             return self._tick_switch(obs, box)
+        near = self.task.bystanders.breach(self.task.scene, self.task.box_id, box, obs.boxes,
+                                           self.task.config.bystander_guard)
+        if near is not None:
+            return failed(f"push stopped: the box came {100 * near[1]:.1f} cm from {near[0]}, a box that stays put")
         final_dec = self._select(box, self.path[-1], self._end_params())
         was_planned = self.planned
         outcome = self._segment_outcome(obs, box, final_dec)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from namo_bt.skills.bystanders import BystanderWatch
 from namo_bt.skills.link import Observation
 from namo_bt.skills.push_config import PushConfig
 from py_trees.common import Status
@@ -42,6 +43,8 @@ class PushTask:
     config: PushConfig = field(default_factory=PushConfig)
     switches: int = 0
     log: list[str] = field(default_factory=list)
+    #: the gaps to the boxes that stay put, from the start of the current relocation's push
+    bystanders: BystanderWatch = field(default_factory=BystanderWatch)
 
     @property
     def box_size(self) -> tuple[float, ...]:

@@ -163,3 +163,19 @@ def test_blocked_planned_switch_falls_back_to_another_anchor_of_the_face(client)
     dist, yaw_err = run.error_to(path[-1])
     assert dist <= 0.08 and yaw_err <= 8.0, run
     assert run.task.switches == 1, run
+
+
+def test_a_push_toward_a_box_that_stays_put_stops_before_shoving_it(client):
+    """A target that lies beyond another box: the push stops within the bystander guard (FAILURE, so the
+    tree replans) and the other box does not move."""
+    scene = box_scene()
+    scene["movable"].append({"id": "c", "center": [4.3, 3.0], "size": [0.6, 0.6, 0.5], "yaw": 0.0, "mass": 20.0,
+                             "friction": 0.5})
+    run = Run(client, scene, [Pose2(4.5, 3.0, 0.0)], PushConfig(async_planning=False))
+    assert run.executor.status == Status.FAILURE, run
+    assert "from c, a box that stays put" in run.executor.reason, run
+    obs = run.link.exchange(stow_command())
+    assert obs.boxes["c"].distance_to(Pose2(4.3, 3.0, 0.0)) < 0.005, obs.boxes["c"]
+    gap = scene_from_dict(scene).movable_by_id("b").polygon_at(obs.boxes["b"]).distance(
+        scene_from_dict(scene).movable_by_id("c").polygon_at(obs.boxes["c"]))
+    assert gap > 0.0, gap

@@ -225,6 +225,7 @@ class _Planner:
         check_cancel(nav.cancel, "relocation")      # a distance transform, labelling and dilations of the map
         self.approachable = self.search.approachable_modes(full.occ, robot_pose, self.box.pose)
         self._separation: tuple[str, ...] | None = None
+        self._bystanders: list[tuple[str, Polygon, tuple[float, ...], float]] | None = None
         #: relocations whose J_man reaches this cannot make the hypothesis beat the best plan in hand
         self.cost_bound = math.inf
 
@@ -264,6 +265,23 @@ class _Planner:
         if not skip_self:
             return tuple(m.id for m in self.world.movable if m.polygon.intersects(region))
         return _overlapping(self._other_boxes, region)
+
+    def bystander_too_near(self, poly: Polygon) -> tuple[str, float, float] | None:
+        """(id, gap, clearance kept) of the first other box that the box at ``poly`` comes nearer than it
+        must, or None. Along its whole path the pushed box keeps the placement clearance from the boxes that
+        stay put (a push executed a few cm off its plan must not shove them), or as much as it has at its
+        start (two boxes side by side slide along each other)."""
+        if self._bystanders is None:
+            start, keep = self.box.polygon, self.params.placement_clearance
+            self._bystanders = [(oid, p, b, min(keep, start.distance(p))) for oid, p, b in self._other_boxes]
+        x0, y0, x1, y1 = poly.bounds
+        for oid, other, (ox0, oy0, ox1, oy1), keep in self._bystanders:
+            if ox0 >= x1 + keep or ox1 <= x0 - keep or oy0 >= y1 + keep or oy1 <= y0 - keep:
+                continue
+            gap = poly.distance(other)
+            if gap < keep - touch_for(keep):
+                return oid, gap, keep
+        return None
 
     def fixed_hit(self, region: Polygon) -> tuple[str, ...]:
         return _overlapping(self._fixed_boxes, region)
@@ -383,6 +401,12 @@ class _Planner:
             if not self.bounds_poly.contains(poly) or self.fixed_hit(poly) or self.movables_hit(poly):
                 return RejectedCandidate(target, "push_path_blocked", self.movables_hit(poly) + self.fixed_hit(poly),
                                          "object path collides")
+            near = self.bystander_too_near(poly)
+            if near is not None:
+                oid, gap, keep = near
+                return RejectedCandidate(target, "push_path_blocked", (oid,),
+                                         f"object path passes {100 * gap:.1f} cm from {oid} (a box that stays put "
+                                         f"is kept {100 * keep:.1f} cm clear)")
         if self.protect is not None and in_corridor(self.box.polygon_at(final), self.protect):
             return RejectedCandidate(target, "in_route_corridor", (), "reached pose still blocks the route corridor")
         segs = segments_of(plan.modes)
