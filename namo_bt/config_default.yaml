@@ -95,6 +95,7 @@ push_execution:  # the pushing skills (stand-off and acceptance tolerances are p
   segment_end_leg: 0.2  # the segment's last leg (for "box passed its end") is this long
   segment_min_leg: 0.05  # ... and a shorter one cannot tell (never "passed")
   max_path_deviation: 0.3
+  bystander_guard: 0.02
   switch_hold_distance: 0.2  # after a switch keep the face until the box moved this far ...
   switch_hold_yaw: 0.3490658503988659  # = 20 deg; ... or turned this much
   switch_hold_angle: 1.7453292519943295  # = 100 deg; ... unless the target lies this far off its normal
