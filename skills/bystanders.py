@@ -1,7 +1,7 @@
 """Boxes that must stay put while another box is pushed: how near the pushed box comes to them.
 
-The planner keeps a pushed box its placement clearance (5 cm) from every box that stays put, along the
-whole push path. A push executed a few centimetres off its plan may still close that gap; once the box
+The planner keeps a pushed box the push search's box clearance (3 cm) from every box that stays put, along
+the whole push path. A push executed a centimetre or more off its plan may still close that gap; once the box
 comes nearer than ``PushConfig.bystander_guard`` to a box it started farther from, the push stops (FAILURE)
 before it shoves that box, and the tree replans from where everything really is. A box that starts nearer
 than the guard (two boxes side by side) may keep that gap but not close it further.

@@ -57,7 +57,7 @@ class PushConfig:
     # robot no longer hold there): the push fails so that the tree replans from the observed world
     max_path_deviation: float = 0.30
     # a box pushed this near (m) to a box that stays put (one it started farther from) stops the push, so the
-    # tree replans before it is shoved; the planner keeps push paths 5 cm clear (skills/bystanders.py)
+    # tree replans before it is shoved; the planner keeps push paths 3 cm clear (skills/bystanders.py)
     bystander_guard: float = 0.02
     # -- online face selection --------------------------------------------------------------------------
     switch_hold_distance: float = 0.20     # after a switch keep the face until the box moved this far ...

@@ -343,23 +343,22 @@ def test_a_relocation_asked_again_in_the_same_world_is_answered_from_memory():
     assert nav.queries > queries
 
 
-def test_a_push_path_keeps_the_placement_clearance_from_boxes_that_stay_put():
-    # o1 pushed 2 m east (+x) past o2, whose near side is GAP from o1's path; a push executed a few cm
-    # off its plan must not shove o2, so the path keeps 5 cm, or as much as o1 starts with
+def test_a_push_path_keeps_its_clearance_from_boxes_that_stay_put():
+    # o1 pushed 2 m east (+x) past o2, whose near side is GAP from o1's path; a push executed a cm off
+    # its plan must not shove o2, so the path keeps the search's 3 cm, or as much as o1 starts with
     def world(gap: float, o2_x: float = 4.5):
         return scene(movable=[{"id": "o1", "center": [3.0, 3.0], "size": BOX},
                               {"id": "o2", "center": [o2_x, 3.0 + 0.3 + gap + 0.3], "size": [0.6, 0.6, 0.5]}],
                      start=(1.5, 3.0, 0))
     target = Pose2(5.0, 3.0, 0.0)
-    near = evaluate_target(world(0.03), "o1", Pose2(1.5, 3.0, 0.0), target, Pose2(9.0, 1.0, 0.0))
+    near = evaluate_target(world(0.02), "o1", Pose2(1.5, 3.0, 0.0), target, Pose2(9.0, 1.0, 0.0))
     assert isinstance(near, RejectedCandidate)
-    assert near.culprits == ("o2",)
-    assert "passes 3.0 cm from o2" in near.detail
-    clear = evaluate_target(world(0.07), "o1", Pose2(1.5, 3.0, 0.0), target, Pose2(9.0, 1.0, 0.0))
+    assert near.culprits == ("o2",)        # the search finds no path that keeps 3 cm from o2
+    clear = evaluate_target(world(0.06), "o1", Pose2(1.5, 3.0, 0.0), target, Pose2(9.0, 1.0, 0.0))
     assert isinstance(clear, Relocation), clear
-    # side by side from the start, 3 cm apart: the gap it has is the gap it keeps (it may slide along)
-    pl = _Planner(world(0.03, o2_x=3.0), "o1", Pose2(1.5, 3.0, 0.0), Pose2(9.0, 1.0, 0.0), None, (),
+    # side by side from the start, 2 cm apart: the gap it has is the gap it keeps (it may slide along)
+    pl = _Planner(world(0.02, o2_x=3.0), "o1", Pose2(1.5, 3.0, 0.0), Pose2(9.0, 1.0, 0.0), None, (),
                   RelocationParams(), NavContext())
     assert pl.bystander_too_near(pl.box.polygon_at(Pose2(3.5, 3.0, 0.0))) is None
     oid, gap, keep = pl.bystander_too_near(pl.box.polygon_at(Pose2(3.5, 3.01, 0.0)))
-    assert (oid, round(gap, 3), round(keep, 3)) == ("o2", 0.02, 0.03)
+    assert (oid, round(gap, 3), round(keep, 3)) == ("o2", 0.01, 0.02)

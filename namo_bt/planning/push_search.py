@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -185,6 +185,9 @@ class PushSearch:
         #: centimetre to spare, or a contact pose in a tight pocket, is not lost (box: with
         #: ``exact_box_clearance``; robot: with its margin)
         self.exact = exact
+        #: a further test of the poses that only the exact re-check lets through, (N, 3) -> (N,) bool
+        #: (the relocation planner's: such a pose must keep its clearance from the boxes that stay put)
+        self.box_filter: Callable[[np.ndarray], np.ndarray] | None = None
         self.raster = raster
         self.fp = robot_footprint
         self.margin = robot_margin
@@ -265,12 +268,18 @@ class PushSearch:
         return free
 
     def box_free(self, poses: np.ndarray) -> np.ndarray:
+        """Box poses clear of everything: raster-free ones (the raster keeps ``box_clearance``), or those the
+        exact re-check lets nearer (``exact_box_clearance``) that ``box_filter`` also passes."""
         free = self.box_cs.free(poses)
         if self.exact is not None and not free.all():
             poses = np.atleast_2d(poses)
             todo = np.flatnonzero(~free)
-            free[todo] = _exact_in_band(poses[todo], self._box_band, lambda p: self.exact.poses_free(
+            near = _exact_in_band(poses[todo], self._box_band, lambda p: self.exact.poses_free(
                 p, self.size[:2], self.p.exact_box_clearance), self.cancel)
+            if self.box_filter is not None and near.any():
+                kept = np.flatnonzero(near)
+                near[kept] = self.box_filter(poses[todo[kept]])
+            free[todo] = near
         return free
 
     def _cell(self, x: float, y: float) -> tuple[int, int]:

@@ -219,6 +219,7 @@ class _Planner:
                                  pl.alpha, pl.beta, pl.gamma, replace(params.push, exact_box_clearance=clearance),
                                  exact=exact_grid, cancel=nav.cancel)
         self.search.set_cancel(nav.cancel)
+        self.search.box_filter = self._keeps_bystander_clearance
         check_cancel(nav.cancel, "relocation")
         full = ObstacleRaster(world.bounds, polys + [self.box.polygon], resolution=0.05, cancel=nav.cancel)
         check_cancel(nav.cancel, "relocation")
@@ -268,11 +269,12 @@ class _Planner:
 
     def bystander_too_near(self, poly: Polygon) -> tuple[str, float, float] | None:
         """(id, gap, clearance kept) of the first other box that the box at ``poly`` comes nearer than it
-        must, or None. Along its whole path the pushed box keeps the placement clearance from the boxes that
-        stay put (a push executed a few cm off its plan must not shove them), or as much as it has at its
-        start (two boxes side by side slide along each other)."""
+        must, or None. Along its whole path the pushed box keeps the push search's box clearance (3 cm) from
+        the boxes that stay put, which the exact re-check alone would let it graze (a push executed a
+        centimetre off its plan must not shove them), or as much as it has at its start (two boxes side by
+        side slide along each other). Its target keeps the placement clearance (check_placement)."""
         if self._bystanders is None:
-            start, keep = self.box.polygon, self.params.placement_clearance
+            start, keep = self.box.polygon, self.params.push.box_clearance
             self._bystanders = [(oid, p, b, min(keep, start.distance(p))) for oid, p, b in self._other_boxes]
         x0, y0, x1, y1 = poly.bounds
         for oid, other, (ox0, oy0, ox1, oy1), keep in self._bystanders:
@@ -282,6 +284,11 @@ class _Planner:
             if gap < keep - touch_for(keep):
                 return oid, gap, keep
         return None
+
+    def _keeps_bystander_clearance(self, poses: np.ndarray) -> np.ndarray:
+        """Per box pose (N, 3): True when it keeps its clearance from the boxes that stay put."""
+        return np.array([self.bystander_too_near(self.box.polygon_at(Pose2(*map(float, q)))) is None
+                         for q in poses], dtype=bool)
 
     def fixed_hit(self, region: Polygon) -> tuple[str, ...]:
         return _overlapping(self._fixed_boxes, region)
