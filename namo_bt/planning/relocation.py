@@ -379,7 +379,7 @@ class _Planner:
                                        cancel=self.nav.cancel, tolerance=(pos_tol, yaw_tol))
             if isinstance(tight, PushSearchFailure) or self.push_lower_bound(tight) >= self.cost_bound:
                 continue
-            again = self.verify(target, tight)
+            again = self.verify(target, tight, culprits=False)     # its rejection would be dropped
             if isinstance(again, Relocation):
                 return again
             end = tight.poses[-1]
@@ -398,7 +398,9 @@ class _Planner:
             region = region.union(self.robot_region(self.pusher.contact_pose(self.box.pose, self.box.size, m)))
         return self.movables_hit(region) + self.fixed_hit(region)
 
-    def verify(self, target: Pose2, plan: PushPlan) -> Relocation | RejectedCandidate:
+    def verify(self, target: Pose2, plan: PushPlan, culprits: bool = True) -> Relocation | RejectedCandidate:
+        """The relocation along ``plan`` if every check passes, else the first failed check's rejection
+        (``culprits=False``: a failed downstream check names no culprits, sparing the query that finds them)."""
         self._failed_switch: tuple[float, float, str] | None = None
         final = plan.poses[-1]
         world_after = self.world.with_movable_pose(self.oid, final)
@@ -426,7 +428,8 @@ class _Planner:
         down_world = world_after.without_movables(self.ignore) if self.ignore else world_after
         down = self.nav.plan(down_world, robot_after, self.next_goal, time_limit=tl)
         if not down.ok:
-            return RejectedCandidate(target, "no_downstream_path", self.downstream_culprits(down_world, robot_after),
+            named = self.downstream_culprits(down_world, robot_after) if culprits else ()
+            return RejectedCandidate(target, "no_downstream_path", named,
                                      f"no path from the post-push pose to the next goal ({down.status})")
         # Phi_man: approach and every contact switch are navigable around the box
         approach_pose = base_pose(plan.poses[0], size, segs[0][2], standoff)
