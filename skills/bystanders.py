@@ -3,8 +3,9 @@
 The planner keeps a pushed box the push search's box clearance (3 cm) from every box that stays put, along
 the whole push path. A push executed a centimetre or more off its plan may still close that gap; once the box
 comes nearer than ``PushConfig.bystander_guard`` to a box it started farther from, the push stops (FAILURE)
-before it shoves that box, and the tree replans from where everything really is. A box that starts nearer
-than the guard (two boxes side by side) may keep that gap but not close it further.
+before it shoves that box, and the tree replans from where everything really is. A box that starts within
+the guard of another (two boxes side by side) is not watched against it: its plan slides along that box,
+a replan would only plan the same slide, and the 100-scene benchmark stopped four such pushes for nothing.
 """
 
 from __future__ import annotations
@@ -16,9 +17,6 @@ from dataclasses import dataclass
 from namo_bt.geometry import Pose2
 from namo_bt.scene import Scene
 
-#: observed gaps may shrink by this much (m, pose noise) before a box that started nearer than the
-#: guard counts as pushed toward
-GAP_NOISE = 0.005
 #: only boxes whose gap could fall below the guard within this distance (m) are measured
 REACH = 0.5
 
@@ -55,14 +53,13 @@ class BystanderWatch:
 
     def breach(self, scene: Scene, box_id: str, box: Pose2, poses: Mapping[str, Pose2],
                guard: float) -> tuple[str, float] | None:
-        """(id, gap) of a box that the pushed box has come nearer than ``guard`` to (or nearer than it
-        started, less GAP_NOISE, when it started within the guard); None while every gap holds."""
+        """(id, gap) of a box that the pushed box started at least ``guard`` from and has now come nearer
+        than ``guard`` to; None while every such gap holds."""
         gaps = bystander_gaps(scene, box_id, box, poses)
         if self.baseline is None:
             self.baseline = gaps
             return None
         for oid, gap in gaps.items():
-            allowed = min(guard, self.baseline.get(oid, math.inf) - GAP_NOISE)
-            if gap < allowed:
+            if gap < guard <= self.baseline.get(oid, math.inf):
                 return oid, gap
         return None
