@@ -3,9 +3,11 @@
 The planner keeps a pushed box the push search's box clearance (3 cm) from every box that stays put, along
 the whole push path. A push executed a centimetre or more off its plan may still close that gap; once the box
 comes nearer than ``PushConfig.bystander_guard`` to a box it started farther from, the push stops (FAILURE)
-before it shoves that box, and the tree replans from where everything really is. A box that starts within
-the guard of another (two boxes side by side) is not watched against it: its plan slides along that box,
-a replan would only plan the same slide, and the 100-scene benchmark stopped four such pushes for nothing.
+before it shoves that box, and the tree replans from where everything really is. A box is watched only
+against the boxes it starts at least ``guard + TRACKING_SLACK`` from, so a push on its plan has that slack
+before it counts as pushed toward one. Nearer ones (two boxes side by side) are not watched: the plan
+slides along them, a replan would only plan the same slide, and the 100-scene benchmark stopped six such
+pushes with the box on its plan (one mission then failed).
 """
 
 from __future__ import annotations
@@ -17,6 +19,9 @@ from dataclasses import dataclass
 from namo_bt.geometry import Pose2
 from namo_bt.scene import Scene
 
+#: how far (m) a push on its plan may come toward a watched box before the guard: the path follower's
+#: tracking error (the planner keeps 3 cm, so a box planned 3 cm clear is watched at the 2 cm guard)
+TRACKING_SLACK = 0.01
 #: only boxes whose gap could fall below the guard within this distance (m) are measured
 REACH = 0.5
 
@@ -53,13 +58,13 @@ class BystanderWatch:
 
     def breach(self, scene: Scene, box_id: str, box: Pose2, poses: Mapping[str, Pose2],
                guard: float) -> tuple[str, float] | None:
-        """(id, gap) of a box that the pushed box started at least ``guard`` from and has now come nearer
-        than ``guard`` to; None while every such gap holds."""
+        """(id, gap) of a box that the pushed box started at least ``guard + TRACKING_SLACK`` from and has
+        now come nearer than ``guard`` to; None while every such gap holds."""
         gaps = bystander_gaps(scene, box_id, box, poses)
         if self.baseline is None:
             self.baseline = gaps
             return None
         for oid, gap in gaps.items():
-            if gap < guard <= self.baseline.get(oid, math.inf):
+            if gap < guard and self.baseline.get(oid, math.inf) >= guard + TRACKING_SLACK:
                 return oid, gap
         return None

@@ -182,17 +182,17 @@ def test_a_push_toward_a_box_that_stays_put_stops_before_shoving_it(client):
 
 
 def test_the_bystander_watch_leaves_a_box_that_started_beside_the_pushed_one_alone():
-    """Unit check of the watch (no physics): c starts 1 cm beside b (a slide along it is planned), d 0.5 m
-    away; closing on c is not a stop, coming within the guard of d is."""
+    """Unit check of the watch (no physics): c starts 2.5 cm beside b (less than guard + tracking slack: a
+    slide along it is planned), d 0.5 m away; closing on c is not a stop, coming within the guard of d is."""
     from namo_bt.skills.bystanders import BystanderWatch
 
     scene = box_scene()
-    scene["movable"] += [{"id": "c", "center": [3.0, 3.61], "size": [0.6, 0.6, 0.5]},
+    scene["movable"] += [{"id": "c", "center": [3.0, 3.625], "size": [0.6, 0.6, 0.5]},
                          {"id": "d", "center": [4.1, 3.0], "size": [0.6, 0.6, 0.5]}]
     sc = scene_from_dict(scene)
-    poses = {"b": Pose2(3.0, 3.0, 0.0), "c": Pose2(3.0, 3.61, 0.0), "d": Pose2(4.1, 3.0, 0.0)}
+    poses = {"b": Pose2(3.0, 3.0, 0.0), "c": Pose2(3.0, 3.625, 0.0), "d": Pose2(4.1, 3.0, 0.0)}
     watch = BystanderWatch()
     assert watch.breach(sc, "b", poses["b"], poses, 0.02) is None          # the baseline
-    assert watch.breach(sc, "b", Pose2(3.2, 3.005, 0.0), poses, 0.02) is None
+    assert watch.breach(sc, "b", Pose2(3.2, 3.015, 0.0), poses, 0.02) is None    # 1.0 cm from c
     oid, gap = watch.breach(sc, "b", Pose2(3.485, 3.0, 0.0), poses, 0.02)
     assert oid == "d" and abs(gap - 0.015) < 1e-6
