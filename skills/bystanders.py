@@ -6,8 +6,8 @@ comes nearer than ``PushConfig.bystander_guard`` to a box it started farther fro
 before it shoves that box, and the tree replans from where everything really is. A box is watched only
 against the boxes it starts at least ``guard + TRACKING_SLACK`` from, so a push on its plan has that slack
 before it counts as pushed toward one. Nearer ones (two boxes side by side) are not watched: the plan
-slides along them, a replan would only plan the same slide, and the 100-scene benchmark stopped six such
-pushes with the box on its plan (one mission then failed).
+slides along them, a replan would only plan the same slide (the 100-scene benchmark stopped ten such
+pushes with the box on its plan under stricter rules, and one mission then failed).
 """
 
 from __future__ import annotations
