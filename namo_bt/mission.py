@@ -140,16 +140,24 @@ class MissionPlanningService(PlanNamoService):
             if start is not None:
                 yield dict(world, robot=start)
 
-    def _plan(self, scene: Any, world: Any, expander: Any = None, cancel: Any = None) -> Any:
+    def _plan(self, scene: Any, world: Any, expander: Any = None, cancel: Any = None,
+              relax_cornered: bool = True) -> Any:
+        """The observed pose, then the backed-off ones, each keeping the margin; then, when the robot is
+        cornered inside its margin and none worked, the observed pose with a relaxed margin."""
         plan = None
         for k, start_world in enumerate(self.starts(scene, world)):
-            retry = super()._plan(scene, start_world, expander, cancel)
+            retry = super()._plan(scene, start_world, expander, cancel, relax_cornered=False)
             plan = plan or retry
             if retry.selected is not None:
                 if k:
                     log.info("planned from behind the robot (no plan from its pose)")
                 plan = retry
                 break
+        if plan.selected is None and relax_cornered:
+            relaxed = super()._plan(scene, world, expander, cancel, relax_cornered=True)
+            if relaxed.selected is not None:
+                log.info("planned with a relaxed margin (the robot is cornered inside it)")
+                plan = relaxed
         if self.prefer:
             labels = [h.label for h in plan.hypotheses]
             if self.prefer not in labels and self.reject is not None and not self._prefer_checked:

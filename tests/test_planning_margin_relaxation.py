@@ -91,3 +91,34 @@ def test_the_built_in_robot_drives_through_a_doorway_that_leaves_it_half_its_mar
                                    animation=False)).run()
     assert report.success, report.reason
     assert report.collisions_with_fixed == 0
+
+
+CORNERED = Path(__file__).parent / "data" / "sequence_18000_cornered.yaml"
+
+
+def test_a_robot_cornered_inside_its_margin_is_planned_out_with_a_relaxed_margin() -> None:
+    """A replan from a pocket beside the box it pushed: nothing keeps the margin from there, a plan with
+    half of it does; without the cornered rule there is no plan (as the mission found, 3 replans in a row)."""
+    from namo_bt.scene import load_scene
+
+    scene = load_scene(CORNERED)
+    strict = plan_namo(scene, relax_cornered=False)
+    assert strict.selected is None
+    plan = plan_namo(scene)
+    assert plan.selected is not None, plan.table()
+    assert plan.margin_relaxed_from == 0.1 and plan.scene.planner.safety_margin == 0.05
+
+
+def test_the_stages_after_a_relaxed_decision_plan_with_its_margin() -> None:
+    """The staged tree's relocation stage plans with the margin the decision relaxed to (else it fails
+    where the decision succeeded)."""
+    from namo_bt.bt.service import PlanNamoService
+    from namo_bt.scene import load_scene
+
+    scene = load_scene(CORNERED)
+    service = PlanNamoService()
+    decision = service.decide(scene, {})
+    assert decision.strategy == "namo" and service.relaxed_margin == 0.05
+    blockers = service.infer_blockers(scene, {}, decision.plan)
+    out = service.plan_relocations(scene, {}, blockers.blockers, blockers.reference)
+    assert [r.obstacle for r in out.relocations] == blockers.blockers

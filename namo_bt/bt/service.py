@@ -173,14 +173,19 @@ class PlanNamoService:
     pusher: str = "lcr"          # plan relocations for this pusher's contact modes (namo_bt.pushers)
     prune: bool = True           # skip hypotheses that cannot beat the best plan (off to force one)
     settings: Any = None         # PlanningSettings (relocation, navigation, search passes); None: defaults
+    #: the safety margin the last decision relaxed to (None: the scene's); the stages after it plan with it
+    relaxed_margin: float | None = None
 
     # --- hooks for a mission-level service ------------------------------------------------------------
-    def _plan(self, scene: Any, world: Any, expander: Any = None, cancel: CancelChecker | None = None) -> Any:
-        """The plan table (all hypotheses and the selection) for ``scene`` as observed in ``world``."""
+    def _plan(self, scene: Any, world: Any, expander: Any = None, cancel: CancelChecker | None = None,
+              relax_cornered: bool = True) -> Any:
+        """The plan table (all hypotheses and the selection) for ``scene`` as observed in ``world``
+        (``relax_cornered``: see :func:`~namo_bt.planning.namo.plan_namo`)."""
         from namo_bt.planning.namo import plan_namo
 
         return plan_namo(scene_with_world(scene, world), planner=self.planner, seed=self.seed, expander=expander,
-                         pusher=self.pusher, prune=self.prune, cancel=cancel, settings=self.settings)
+                         pusher=self.pusher, prune=self.prune, cancel=cancel, settings=self.settings,
+                         relax_cornered=relax_cornered)
 
     def starts(self, scene: Any, world: Any) -> Iterator[Any]:
         """The worlds a relocation is planned from, in order, until one works (here: the observed one)."""
@@ -198,8 +203,17 @@ class PlanNamoService:
             or "no feasible NAMO hypothesis"
 
     # --- the stages -------------------------------------------------------------------------------------
+    def _here(self, scene: Any, world: Any) -> Any:
+        """The scene as observed in ``world``, with the margin the last decision planned with."""
+        here = scene_with_world(scene, world)
+        if self.relaxed_margin is None:
+            return here
+        return dataclasses.replace(here, planner=dataclasses.replace(here.planner, safety_margin=self.relaxed_margin))
+
     def decide(self, scene: Any, world: Any, *, cancel: CancelChecker | None = None) -> Decision:
         plan = self._plan(scene, world, cancel=cancel)
+        relaxed = getattr(plan, "margin_relaxed_from", None) is not None
+        self.relaxed_margin = plan.scene.planner.safety_margin if relaxed else None
         self.plans.append(plan)
         hyp = plan.selected_hypothesis
         if hyp is None:
@@ -215,7 +229,7 @@ class PlanNamoService:
         from namo_bt.planning.blockers import reference_paths
         from namo_bt.planning.stages import key_blockers_of
 
-        here = scene_with_world(scene, world)
+        here = self._here(scene, world)
         if getattr(plan, "scene", None) is not None:
             here = dataclasses.replace(here, robot=dataclasses.replace(here.robot, start=plan.scene.robot.start))
         ctx = self._context(here, cancel=cancel)
@@ -243,7 +257,7 @@ class PlanNamoService:
             raise PlanningFailed("no blockers to relocate")
         first: Any = None
         for start_world in self.starts(scene, world):
-            here = scene_with_world(scene, start_world)
+            here = self._here(scene, start_world)
             out = relocate_blockers(here, list(blockers), self._context(here, cancel=cancel), reference=reference)
             if not isinstance(out, RelocationFailure):
                 return self._accept(namo_hypothesis(here, reference, list(blockers), out))
@@ -264,7 +278,7 @@ class PlanNamoService:
         out = expand_dependencies(failure, self._context(failure.world, self.expander, cancel))
         if isinstance(out, RelocationFailure):
             raise PlanningFailed(out.reason, out)
-        here = scene_with_world(scene, world)
+        here = self._here(scene, world)
         return self._accept(namo_hypothesis(here, failure.reference, list(failure.blockers), out))
 
     def _accept(self, hyp: Any) -> RelocationPlan:

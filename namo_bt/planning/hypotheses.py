@@ -91,7 +91,8 @@ class NamoPlan:
         if self.margin_relaxed_from is None:
             return ""
         return (f"safety margin relaxed from {self.margin_relaxed_from:g} m to {self.scene.planner.safety_margin:g} m: "
-                "the fixed obstacles leave no route that keeps the scene's margin")
+                "no plan keeps the scene's margin (the fixed obstacles leave no route that does, or the start "
+                "is cornered inside it)")
 
     def table(self) -> str:
         """A Table-I-like summary: one row per hypothesis, the selected one marked with '*'."""

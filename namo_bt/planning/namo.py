@@ -47,7 +47,8 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
               progress: Progress | None = None, max_reference_paths: int | None = None,
               params: RelocationParams | None = None, nav_time_limit: float | None = None,
               pusher: str | Pusher | None = None, prune: bool = True,
-              cancel: CancelChecker | None = None, settings: PlanningSettings | None = None) -> NamoPlan:
+              cancel: CancelChecker | None = None, settings: PlanningSettings | None = None,
+              relax_cornered: bool = True) -> NamoPlan:
     """Plan a NAMO mission: all hypotheses of Eq. 2 and the selection of Eq. 3 (see module docstring).
 
     ``pusher`` (``lcr`` | ``center`` | ``body`` or a :class:`~namo_bt.pushers.Pusher`) replaces the pusher of
@@ -64,6 +65,10 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
     ``settings`` (:class:`~namo_bt.planning.settings.PlanningSettings`, e.g. from ``namo-bt plan --config``)
     supplies the relocation parameters, navigation options (time limit 30 s, 3 reference paths by default)
     and search passes; ``params``, ``nav_time_limit`` and ``max_reference_paths``, when given, override it.
+
+    When nothing is feasible the plan is made again with a relaxed safety margin
+    (``navigation.relaxed_margins``) if the fixed obstacles leave no route that keeps it, or if the start is
+    cornered inside it and ``relax_cornered`` (:func:`start_cornered`).
     """
     t0 = time.perf_counter()
     settings = settings or PlanningSettings()
@@ -72,7 +77,7 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
                            settings=settings)
     refs = settings.navigation.max_reference_paths if max_reference_paths is None else max_reference_paths
     plan = decide_detour_or_interact(scene, ctx, prune=prune, max_reference_paths=refs)
-    if plan.selected is None and not plan.reference_paths:
+    if plan.selected is None and (not plan.reference_paths or (relax_cornered and start_cornered(scene, settings))):
         for fraction in settings.navigation.relaxed_margins:
             relaxed = _relaxed_margin_plan(scene, fraction, settings, prune, refs,
                                            dict(planner=planner, seed=seed, params=params, pusher=pusher,
@@ -88,10 +93,24 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
     return plan
 
 
+def start_cornered(scene: Scene, settings: PlanningSettings) -> bool:
+    """True when the robot's start is collision-free (or pressed against what it pushed, up to the escape's
+    tolerance) but inside the safety margin: a robot left in a pocket beside a box after a push, from which
+    every way out may need the margin's width (the replan then relaxes it as for a too-narrow world)."""
+    from namo_bt.planning.escape import STUCK_TOLERANCE, inside_margin
+    from namo_bt.planning.grid import OccupancyGrid
+
+    grid = OccupancyGrid.from_scene(scene, resolution=settings.navigation.grid_resolution)
+    return inside_margin(grid, scene.robot.start, scene.robot.footprint, scene.planner.safety_margin,
+                         STUCK_TOLERANCE)
+
+
 def _relaxed_margin_plan(scene: Scene, fraction: float, settings: PlanningSettings, prune: bool, refs: int,
                          context_args: dict) -> NamoPlan | None:
     """The plan of ``scene`` with its safety margin scaled by ``fraction``, or None when the fixed obstacles
-    leave no route even with that margin (or it is no smaller than the scene's).
+    leave no route even with that margin (or it is no smaller than the scene's). Tried when nothing is
+    feasible and either the fixed obstacles leave no route that keeps the margin, or the start is cornered
+    (:func:`start_cornered`).
 
     A margin is a preference (the way Nav2's inflation is a cost around the lethal footprint); only an
     overlap is a collision. So a world whose only ways are narrower than footprint + margin is planned
