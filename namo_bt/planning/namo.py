@@ -122,7 +122,7 @@ def _relaxed_margin_plan(scene: Scene, fraction: float, settings: PlanningSettin
         return None
     world = dataclasses.replace(scene, planner=dataclasses.replace(scene.planner, safety_margin=relaxed))
     ctx = planning_context(world, **context_args)
-    ctx.progress(f"no route keeps the {margin:g} m safety margin: trying {relaxed:g} m")
+    ctx.progress(f"no plan keeps the {margin:g} m safety margin: trying {relaxed:g} m")
     if not ctx.nav.plan(world.without_movables(), world.robot.start, world.robot.goal).ok:
         return None
     plan = decide_detour_or_interact(world, ctx, prune=prune, max_reference_paths=refs)
