@@ -36,6 +36,7 @@ from namo_bt.planning.stages import (
     hypothesis_lower_bound,
     planning_context,
 )
+from namo_bt.planning.world_nav import NavContext
 from namo_bt.pushers import Pusher
 from namo_bt.scene import Scene
 
@@ -77,7 +78,7 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
                            settings=settings)
     refs = settings.navigation.max_reference_paths if max_reference_paths is None else max_reference_paths
     plan = decide_detour_or_interact(scene, ctx, prune=prune, max_reference_paths=refs)
-    if plan.selected is None and (not plan.reference_paths or (relax_cornered and start_cornered(scene, settings))):
+    if plan.selected is None and (not plan.reference_paths or (relax_cornered and start_cornered(scene, ctx.nav))):
         for fraction in settings.navigation.relaxed_margins:
             relaxed = _relaxed_margin_plan(scene, fraction, settings, prune, refs,
                                            dict(planner=planner, seed=seed, params=params, pusher=pusher,
@@ -93,15 +94,14 @@ def plan_namo(scene: Scene, *, planner: str = "hybrid-astar", seed: int = 0, exp
     return plan
 
 
-def start_cornered(scene: Scene, settings: PlanningSettings) -> bool:
+def start_cornered(scene: Scene, nav: NavContext) -> bool:
     """True when the robot's start is collision-free (or pressed against what it pushed, up to the escape's
     tolerance) but inside the safety margin: a robot left in a pocket beside a box after a push, from which
-    every way out may need the margin's width (the replan then relaxes it as for a too-narrow world)."""
+    every way out may need the margin's width (the replan then relaxes it as for a too-narrow world). Reads
+    the grid ``nav`` already holds for ``scene`` (the failed plan's navigation-only query built it)."""
     from namo_bt.planning.escape import STUCK_TOLERANCE, inside_margin
-    from namo_bt.planning.grid import OccupancyGrid
 
-    grid = OccupancyGrid.from_scene(scene, resolution=settings.navigation.grid_resolution)
-    return inside_margin(grid, scene.robot.start, scene.robot.footprint, scene.planner.safety_margin,
+    return inside_margin(nav.grid(scene), scene.robot.start, scene.robot.footprint, scene.planner.safety_margin,
                          STUCK_TOLERANCE)
 
 
