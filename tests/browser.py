@@ -10,8 +10,10 @@ from __future__ import annotations
 import base64
 import itertools
 import json
+import os
 import re
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -44,7 +46,7 @@ class Browser:
             [executable, "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
              "--no-first-run", "--no-default-browser-check", "--remote-debugging-port=0",
              f"--user-data-dir={self.profile.name}", f"--window-size={width},{height}", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
         port = self._devtools_port()
         pages = []
         deadline = time.monotonic() + 20
@@ -107,16 +109,33 @@ class Browser:
         Path(path).write_bytes(base64.b64decode(data))
 
     def close(self) -> None:
+        """Stop Chromium and all its helper processes (its own session), then remove the profile. Helpers
+        that outlive the browser process kept writing into the profile while it was being removed
+        ("Directory not empty: 'Default'"), so the whole group is stopped first."""
         try:
             self.ws.close()
         finally:
-            self.proc.terminate()
+            self._signal_group(signal.SIGTERM)
             try:
                 self.proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
-            self.profile.cleanup()
+            self._signal_group(signal.SIGKILL)          # helpers still alive after the browser exited
+            for attempt in range(10):
+                try:
+                    self.profile.cleanup()
+                    break
+                except OSError:
+                    if attempt == 9:
+                        raise
+                    time.sleep(0.2)
+
+    def _signal_group(self, sig: int) -> None:
+        try:
+            os.killpg(self.proc.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
 
     def __enter__(self) -> Browser:
         return self
