@@ -246,6 +246,14 @@ def test_contact_poses_in_a_tight_pocket_are_judged_consistently():
     plan = exact.search(box_pose, Pose2(6.1, 3.0, 0.0))
     assert not hasattr(plan, "reason"), plan
     assert plan.modes[0] in modes_exact and plan.poses[-1].distance_to(Pose2(6.1, 3.0, 0.0)) <= 0.08
+    # a target searched again (a banned switch, a tighter tolerance) reuses its geodesic field, which
+    # depends on the target's cell only; the field is read-only, so no search can spoil it for the next
+    field = exact.geodesic_to(Pose2(6.1, 3.0, 0.0), limit=5.0)
+    assert exact.geodesic_to(Pose2(6.1001, 3.0, 0.3), limit=5.0) is field
+    assert exact.geodesic_to(Pose2(6.1, 3.0, 0.0), limit=4.0) is not field
+    assert not field.flags.writeable
+    again = exact.search(box_pose, Pose2(6.1, 3.0, 0.0))
+    assert [q.as_tuple() for q in again.poses] == [q.as_tuple() for q in plan.poses]
 
 
 def test_the_candidate_queue_pops_in_the_order_of_a_heap_of_rounded_bounds_and_lattice_indices():
@@ -362,3 +370,21 @@ def test_a_push_path_keeps_its_clearance_from_boxes_that_stay_put():
     assert pl.bystander_too_near(pl.box.polygon_at(Pose2(3.5, 3.0, 0.0))) is None
     oid, gap, keep = pl.bystander_too_near(pl.box.polygon_at(Pose2(3.5, 3.01, 0.0)))
     assert (oid, round(gap, 3), round(keep, 3)) == ("o2", 0.01, 0.02)
+
+
+def test_the_search_s_bystander_filter_gives_the_verdicts_of_the_one_box_test():
+    # the push search asks the vectorised filter about thousands of poses; it must agree with
+    # bystander_too_near, pose by pose, for boxes side by side (kept at their start gap) and apart (3 cm)
+    movable = [{"id": "o1", "center": [3.0, 3.0], "size": BOX},
+               {"id": "o2", "center": [3.0, 3.62], "size": [0.6, 0.6, 0.5]},
+               {"id": "o3", "center": [4.4, 2.3], "size": [0.5, 0.8, 0.5], "yaw": 30.0},
+               {"id": "o4", "center": [8.0, 5.0], "size": [0.6, 0.6, 0.5]}]
+    pl = _Planner(scene(movable=movable, start=(1.5, 3.0, 0)), "o1", Pose2(1.5, 3.0, 0.0), Pose2(9.0, 1.0, 0.0),
+                  None, (), RelocationParams(), NavContext())
+    rng = np.random.default_rng(7)
+    poses = np.column_stack([rng.uniform(2.0, 5.5, 3000), rng.uniform(1.8, 4.2, 3000), rng.uniform(-3.2, 3.2, 3000)])
+    verdicts = np.concatenate([pl._keeps_bystander_clearance(poses[k:k + 7]) for k in range(0, len(poses), 7)])
+    single = np.array([pl.bystander_too_near(pl.box.polygon_at(Pose2(*q))) is None for q in poses.tolist()])
+    assert 300 < int((~single).sum()) < 2700        # both verdicts are common
+    assert np.array_equal(verdicts, single)
+    assert pl._keeps_bystander_clearance(np.zeros((0, 3))).shape == (0,)

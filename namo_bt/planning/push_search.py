@@ -58,6 +58,8 @@ PARTIAL_STEPS = 20
 #: further cells count as far away (a push search's budget never reaches them).
 GEODESIC_LIMIT_FACTOR = 3.0
 GEODESIC_LIMIT_PAD = 2.0
+#: Geodesic fields a push search keeps (the oldest goes first; a 30 x 30 m map's field is 2.9 MB).
+GEODESIC_FIELDS_KEPT = 8
 #: Radius (m) around a failed switch in which the same switch is not tried again.
 BAN_RADIUS = 0.35
 #: Expansions between two polls of the caller's cancel checker: every one (an expansion costs ~0.2-10 ms near
@@ -220,6 +222,9 @@ class PushSearch:
         #: object-frame waypoints the robot passes around each corner when it changes faces
         self.corner_points = {k: (sx * (hl + off), sy * (hw + off)) for k, (sx, sy) in _CORNERS.items()}
         self._geo: np.ndarray | None = None
+        #: recent geodesic fields by (goal cell, limit): a target is searched again with a banned switch or
+        #: a tighter tolerance, and the field depends on its cell only (read-only arrays)
+        self._geo_fields: dict[tuple[int, int, float], np.ndarray] = {}
         self._graph = None
         self._geo_flat: tuple | None = None
         #: whether any mode turns the box (centre-only pushers cannot: their plans keep the box heading)
@@ -369,6 +374,9 @@ class PushSearch:
         free = self.box_disc_free
         ny, nx = free.shape
         gi, gj = self._cell(goal.x, goal.y)
+        known = self._geo_fields.get((gi, gj, limit))
+        if known is not None:
+            return known
         sources = [(gi, gj)] if free[gi, gj] else [
             (i, j) for i in range(max(0, gi - 1), min(ny, gi + 2)) for j in range(max(0, gj - 1), min(nx, gj + 2))
             if free[i, j]]
@@ -378,6 +386,10 @@ class PushSearch:
                                    "push search")
             out = d.reshape(ny, nx)
         out[gi, gj] = 0.0
+        out.flags.writeable = False
+        if len(self._geo_fields) >= GEODESIC_FIELDS_KEPT:
+            del self._geo_fields[next(iter(self._geo_fields))]
+        self._geo_fields[(gi, gj, limit)] = out
         return out
 
     def search(self, start: Pose2, goal: Pose2, robot_pose: Pose2 | None = None,

@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import shapely
 from shapely.geometry import Polygon
 
 from namo_bt.contact import ContactMode, inward_normal, select_face
@@ -36,7 +37,7 @@ from namo_bt.geometry import Pose2, footprint_polygon, wrap_angle
 from namo_bt.planning.blockers import in_corridor, sweep_corridor
 from namo_bt.planning.box_raster import ObstacleRaster, path_length
 from namo_bt.planning.cancel import CancelChecker, check_cancel
-from namo_bt.planning.exact import touch_for
+from namo_bt.planning.exact import rectangle_corners, touch_for
 from namo_bt.planning.grid import OccupancyGrid
 from namo_bt.planning.placements import CandidateGenerator
 from namo_bt.planning.push_search import (
@@ -227,6 +228,7 @@ class _Planner:
         self.approachable = self.search.approachable_modes(full.occ, robot_pose, self.box.pose)
         self._separation: tuple[str, ...] | None = None
         self._bystanders: list[tuple[str, Polygon, tuple[float, ...], float]] | None = None
+        self._bystander_cache: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         #: relocations whose J_man reaches this cannot make the hypothesis beat the best plan in hand
         self.cost_bound = math.inf
 
@@ -273,11 +275,8 @@ class _Planner:
         the boxes that stay put, which the exact re-check alone would let it graze (a push executed a
         centimetre off its plan must not shove them), or as much as it has at its start (two boxes side by
         side slide along each other). Its target keeps the placement clearance (check_placement)."""
-        if self._bystanders is None:
-            start, keep = self.box.polygon, self.params.push.box_clearance
-            self._bystanders = [(oid, p, b, min(keep, start.distance(p))) for oid, p, b in self._other_boxes]
         x0, y0, x1, y1 = poly.bounds
-        for oid, other, (ox0, oy0, ox1, oy1), keep in self._bystanders:
+        for oid, other, (ox0, oy0, ox1, oy1), keep in self.bystanders():
             if ox0 >= x1 + keep or ox1 <= x0 - keep or oy0 >= y1 + keep or oy1 <= y0 - keep:
                 continue
             gap = poly.distance(other)
@@ -285,10 +284,42 @@ class _Planner:
                 return oid, gap, keep
         return None
 
+    def bystanders(self) -> list[tuple[str, Polygon, tuple[float, ...], float]]:
+        """(id, polygon, bounds, clearance to keep) of every other box (see :meth:`bystander_too_near`)."""
+        if self._bystanders is None:
+            start, keep = self.box.polygon, self.params.push.box_clearance
+            self._bystanders = [(oid, p, b, min(keep, start.distance(p))) for oid, p, b in self._other_boxes]
+        return self._bystanders
+
+    def _bystander_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The other boxes as arrays: polygons (B,), bounds (B, 4), clearance to keep (B,) and the least gap
+        that keeps it (B,)."""
+        if self._bystander_cache is None:
+            rows = self.bystanders()
+            keep = np.array([k for *_, k in rows], dtype=float)
+            self._bystander_cache = (np.array([p for _, p, _, _ in rows], dtype=object),
+                                     np.array([b for _, _, b, _ in rows], dtype=float).reshape(-1, 4), keep,
+                                     np.array([k - touch_for(k) for k in keep.tolist()], dtype=float))
+        return self._bystander_cache
+
     def _keeps_bystander_clearance(self, poses: np.ndarray) -> np.ndarray:
-        """Per box pose (N, 3): True when it keeps its clearance from the boxes that stay put."""
-        return np.array([self.bystander_too_near(self.box.polygon_at(Pose2(*map(float, q)))) is None
-                         for q in poses], dtype=bool)
+        """Per box pose (N, 3): True when it keeps its clearance from the boxes that stay put (the test of
+        :meth:`bystander_too_near`, vectorised over poses and boxes: the search asks it for thousands of
+        poses, and a large room has hundreds of boxes)."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        out = np.ones(len(poses), dtype=bool)
+        polys, bounds, keep, least = self._bystander_arrays()
+        if not len(polys):
+            return out
+        corners = rectangle_corners(poses, self.box.size[0] / 2.0, self.box.size[1] / 2.0)
+        lo, hi = corners.min(axis=1), corners.max(axis=1)
+        near = ~((bounds[None, :, 0] >= hi[:, None, 0] + keep) | (bounds[None, :, 2] <= lo[:, None, 0] - keep)
+                 | (bounds[None, :, 1] >= hi[:, None, 1] + keep) | (bounds[None, :, 3] <= lo[:, None, 1] - keep))
+        pose_i, box_j = np.nonzero(near)
+        if len(pose_i):
+            gaps = shapely.distance(shapely.polygons(corners[pose_i]), polys[box_j])
+            out[pose_i[gaps < least[box_j]]] = False
+        return out
 
     def fixed_hit(self, region: Polygon) -> tuple[str, ...]:
         return _overlapping(self._fixed_boxes, region)
