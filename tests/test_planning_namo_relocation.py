@@ -4,6 +4,7 @@ verified push paths and the J_man cost."""
 from __future__ import annotations
 
 import heapq
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from shapely.geometry import box as shapely_box
 
 from namo_bt.contact import ContactMode
 from namo_bt.geometry import Pose2, footprint_polygon
+from namo_bt.planning.navigation import NavResult, check_density
 from namo_bt.planning.push_search import PushSearchParams
 from namo_bt.planning.relocation import (
     RejectedCandidate,
@@ -388,3 +390,41 @@ def test_the_search_s_bystander_filter_gives_the_verdicts_of_the_one_box_test():
     assert 300 < int((~single).sum()) < 2700        # both verdicts are common
     assert np.array_equal(verdicts, single)
     assert pl._keeps_bystander_clearance(np.zeros((0, 3))).shape == (0,)
+
+
+class _HomeQueriesRunOutOfBudget(NavContext):
+    """Real navigation, except that every query back to ``home`` from elsewhere ends as an exhausted search
+    budget (what a way back through a cluttered room does)."""
+
+    def __init__(self, home: Pose2):
+        super().__init__()
+        self.home = home
+        self.refused = 0
+
+    def plan(self, world, start, goal, **kwargs):
+        if goal == self.home and start != self.home:
+            self.refused += 1
+            return NavResult("timeout", reason="search budget exhausted after 2500 expansions")
+        return super().plan(world, start, goal, **kwargs)
+
+
+def test_a_box_moved_out_of_the_way_lets_the_robot_back_the_way_it_came_when_the_search_gives_up():
+    # an auxiliary relocation: afterwards the robot must return to where it started (next goal = home)
+    home = Pose2(1.5, 3.0, 0.0)
+    world = scene(movable=[{"id": "o1", "center": [5.0, 3.0], "size": BOX}], start=home.as_tuple())
+    nav = _HomeQueriesRunOutOfBudget(home)
+    out = evaluate_target(world, "o1", home, Pose2(6.5, 3.0, 0.0), home, nav=nav)
+    assert isinstance(out, Relocation), out
+    assert nav.refused >= 1
+    back = out.downstream_path
+    assert back[0] == out.robot_after and back[-1] == home
+    assert check_density(back)
+    after = world.with_movable_pose("o1", out.target)
+    assert NavContext().grid(after).path_free(back, world.robot.footprint, world.planner.safety_margin)
+    # a box pushed onto the way the robot came: that way is blocked, and nothing else vouches for a path
+    home = Pose2(7.6, 3.0, math.pi)
+    world = scene(movable=[{"id": "o1", "center": [5.0, 3.0], "size": BOX}], start=home.as_tuple())
+    nav = _HomeQueriesRunOutOfBudget(home)
+    out = evaluate_target(world, "o1", home, Pose2(6.4, 3.0, 0.0), home, nav=nav)
+    assert isinstance(out, RejectedCandidate) and out.kind == "no_downstream_path", out
+    assert nav.refused >= 1

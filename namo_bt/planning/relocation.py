@@ -48,6 +48,7 @@ from namo_bt.planning.push_search import (
     compose_many,
 )
 from namo_bt.planning.relocation_memo import recall, relocation_key, remember
+from namo_bt.planning.retrace import forward_trajectory, way_back
 from namo_bt.planning.slide_clearance import slide_clearance
 from namo_bt.planning.ties import COST_TIE, rank_with_ties
 from namo_bt.planning.world_nav import NavContext
@@ -458,10 +459,10 @@ class _Planner:
         robot_after = base_pose(final, size, segs[-1][2], standoff)
         down_world = world_after.without_movables(self.ignore) if self.ignore else world_after
         down = self.nav.plan(down_world, robot_after, self.next_goal, time_limit=tl)
-        if not down.ok:
-            named = self.downstream_culprits(down_world, robot_after) if culprits else ()
-            return RejectedCandidate(target, "no_downstream_path", named,
-                                     f"no path from the post-push pose to the next goal ({down.status})")
+        # back where it came from: a search that ran out of budget is answered by the robot's own way back
+        retrace = down.status == "timeout" and self.returns_home
+        if not down.ok and not retrace:
+            return self._no_downstream(target, down_world, robot_after, down.status, culprits)
         # Phi_man: approach and every contact switch are navigable around the box
         approach_pose = base_pose(plan.poses[0], size, segs[0][2], standoff)
         appr = self.nav.plan(self.world, self.robot_pose, approach_pose, time_limit=tl)
@@ -483,6 +484,14 @@ class _Planner:
                                          self.movables_hit(region) + self.fixed_hit(region),
                                          f"switch {mode_a} -> {mode_b} not navigable ({sw.status})")
             repositions.append(list(sw.path))
+        downstream = list(down.path)
+        if not down.ok:
+            trajectory = forward_trajectory(plan.poses, segs, base_pose, size, standoff, appr.path, repositions)
+            fp, margin = self.world.robot.footprint, self.world.planner.safety_margin
+            back = way_back(trajectory, self.nav.grid(down_world), fp, margin)
+            if back is None:
+                return self._no_downstream(target, down_world, robot_after, down.status, culprits)
+            downstream = back
         L_o = plan.travel
         L_r = appr.length + sum(path_length(p) for p in repositions)
         pl = self.world.planner
@@ -492,8 +501,20 @@ class _Planner:
             obstacle=self.oid, start=plan.poses[0], target=final, push_path=list(plan.poses), modes=list(plan.modes),
             switches=n_sw, L_o=L_o, L_r=L_r, J_man=j_man, approach_pose=approach_pose, robot_after=robot_after,
             contact_poses=[base_pose(plan.poses[s], size, m) for s, _, m in segs], segments=segs,
-            approach_path=list(appr.path), reposition_paths=repositions, downstream_path=list(down.path),
+            approach_path=list(appr.path), reposition_paths=repositions, downstream_path=downstream,
         )
+
+    @property
+    def returns_home(self) -> bool:
+        """Whether the robot's next goal is where it starts (an auxiliary relocation: back to the blocker)."""
+        home, goal = self.robot_pose, self.next_goal
+        return home.distance_to(goal) < 1e-6 and abs(wrap_angle(home.yaw - goal.yaw)) < 1e-6
+
+    def _no_downstream(self, target: Pose2, down_world: Scene, robot_after: Pose2, status: str,
+                       culprits: bool) -> RejectedCandidate:
+        named = self.downstream_culprits(down_world, robot_after) if culprits else ()
+        return RejectedCandidate(target, "no_downstream_path", named,
+                                 f"no path from the post-push pose to the next goal ({status})")
 
     def downstream_culprits(self, down_world: Scene, robot_after: Pose2) -> tuple[str, ...]:
         """Movables on the way when the downstream query fails: replan with the other movables removed and

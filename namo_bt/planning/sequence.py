@@ -2,7 +2,9 @@
 
 The blockers are relocated in the given order (:func:`~namo_bt.planning.relocation.plan_relocation`); the
 world is updated after each accepted relocation and the search backtracks over up to ``max_options``
-alternative relocations per blocker when a later blocker, or the final route, fails. Phi_nav for blocker i
+alternative relocations per blocker when a later blocker, or the final route, fails, trying at most
+``max_backtracks`` alternatives in all (n blockers with two options each would be 2^n sequences: a 9-box
+route in a cluttered room took minutes to fail). Phi_nav for blocker i
 is checked from the robot pose after its push to the robot goal in the updated world with the blockers not
 yet relocated left out (they will be moved next), so no box is parked where it cuts the rest of the route;
 the boxes' targets must also stay out of ``protect`` (the reference corridor).
@@ -29,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from shapely.geometry import Polygon
@@ -48,6 +50,8 @@ from namo_bt.planning.world_nav import NavContext
 from namo_bt.scene import Scene
 
 Expander = Callable[[Scene, str, RelocationResult, dict], Any]
+#: Alternative relocations a sequence search tries in all after a first choice failed.
+MAX_BACKTRACKS = 8
 Progress = Callable[[str], None]
 
 
@@ -111,8 +115,12 @@ class BlockerSequencer:
 
     def __init__(self, scene: Scene, blockers: list[str], nav: NavContext, params: RelocationParams, *,
                  reference: ReferencePath | None, expander: Expander | None = None, progress: Progress | None = None,
-                 max_options: int = 2, budget: float = math.inf):
+                 max_options: int = 2, budget: float = math.inf, max_backtracks: int = MAX_BACKTRACKS):
         self.scene = scene
+        self.max_backtracks = max_backtracks
+        #: alternatives tried after a first choice failed, over the whole search
+        self.backtracks = 0
+        self.backtrack_limited = False
         self.budget = budget
         self.blockers = list(blockers)
         self.nav = nav
@@ -149,8 +157,12 @@ class BlockerSequencer:
 
     # --- the search -----------------------------------------------------------------------------------
     def _final_failure(self) -> RelocationFailure:
-        return self.failure or RelocationFailure("no feasible relocation sequence", blockers=self.blockers,
-                                                 reference=self.reference)
+        out = self.failure or RelocationFailure("no feasible relocation sequence", blockers=self.blockers,
+                                                reference=self.reference)
+        if self.backtrack_limited:
+            out = replace(out, reason=f"{out.reason}; gave up after {self.backtracks} backtracks over "
+                                      "alternative relocations")
+        return out
 
     def _fail(self, failure: RelocationFailure) -> None:
         if self.failure is None or failure.blocker is not None:
@@ -187,7 +199,10 @@ class BlockerSequencer:
 
         A long query through a gap the push just opened may exhaust its search budget although the last
         relocation's downstream path (Phi_nav, verified in this very world) exists: then the route goes
-        through the robot's pose after that push, start -> there -> goal, and only fails if that leg does.
+        through the robot's pose after that push, start -> there -> goal. When that leg fails too (a long
+        way through a cluttered world), it goes through the pose after every push in turn, the way the
+        robot went, each leg a short query in the final world; only a proven no-path, or a failed leg of
+        that chain, fails.
         """
         start, goal = self.scene.robot.start, self.scene.robot.goal
         route = self.nav.plan(world, start, goal)
@@ -196,18 +211,41 @@ class BlockerSequencer:
         last = done[-1] if done else None
         if route.status == "no_path" or last is None or len(last.downstream_path) < 2:
             return route.status
-        leg = self.nav.plan(world, start, last.robot_after)
-        if not leg.ok:
+        legs = self._legs(world, [start, last.robot_after])
+        via = f"the pose after pushing {last.obstacle}"
+        if legs is None and len(done) > 1:
+            legs = self._legs(world, [start] + [r.robot_after for r in done])
+            via = f"the poses after the {len(done)} pushes"
+        if legs is None:
             return route.status
         if self.progress:
-            self.progress(f"route after relocations: the direct query failed ({route.status}); "
-                          f"through the pose after pushing {last.obstacle}")
-        return list(leg.path) + list(last.downstream_path[1:])
+            self.progress(f"route after relocations: the direct query failed ({route.status}); through {via}")
+        return legs + list(last.downstream_path[1:])
+
+    def _legs(self, world: Scene, stops: list[Pose2]) -> list[Pose2] | None:
+        """One path through ``stops`` in ``world`` (consecutive queries), or None when a leg fails."""
+        path: list[Pose2] = [stops[0]]
+        for a, b in zip(stops, stops[1:], strict=False):
+            if a.distance_to(b) < 1e-9 and abs(a.yaw - b.yaw) < 1e-9:
+                continue
+            leg = self.nav.plan(world, a, b)
+            if not leg.ok:
+                return None
+            path += list(leg.path[1:])
+        return path
 
     def _branch(self, i: int, branches: list[_Branch], done: list[Relocation], aux: list[str],
                 deps: list[tuple[str, str]]) -> RelocationSequence | None:
         oid = self.blockers[i]
-        for w, aux_rel, aux_ids, new_deps, rel in branches:
+        for k, (w, aux_rel, aux_ids, new_deps, rel) in enumerate(branches):
+            if k > 0:
+                if self.backtracks >= self.max_backtracks:
+                    if not self.backtrack_limited and self.progress:
+                        self.progress(f"relocation sequence: {self.backtracks} backtracks tried, no more "
+                                      "alternatives")
+                    self.backtrack_limited = True
+                    return None
+                self.backtracks += 1
             new_world = w.with_movable_pose(oid, rel.target)
             out = self._rec(i + 1, new_world, rel.robot_after, done + aux_rel + [rel], aux + aux_ids,
                             deps + new_deps)
