@@ -428,3 +428,31 @@ def test_a_box_moved_out_of_the_way_lets_the_robot_back_the_way_it_came_when_the
     out = evaluate_target(world, "o1", home, Pose2(6.4, 3.0, 0.0), home, nav=nav)
     assert isinstance(out, RejectedCandidate) and out.kind == "no_downstream_path", out
     assert nav.refused >= 1
+
+
+class _ApproachesRunOutOfBudget(NavContext):
+    """Real navigation, except that queries from the robot's start (its approaches) run out of budget;
+    counts the other queries."""
+
+    def __init__(self, start: Pose2):
+        super().__init__()
+        self.start = start
+        self.others = 0
+
+    def plan(self, world, start, goal, **kwargs):
+        if start == self.start:
+            return NavResult("timeout", reason="search budget exhausted after 2500 expansions")
+        self.others += 1
+        return super().plan(world, start, goal, **kwargs)
+
+
+def test_a_candidate_whose_approach_fails_costs_no_downstream_query():
+    # the approach depends on the first contact mode only (its answer is shared by every target pushed
+    # from that face), the downstream query is new for each target: the approach is asked first
+    home = Pose2(1.5, 3.0, 0.0)
+    world = scene(movable=[{"id": "o1", "center": [5.0, 3.0], "size": BOX}], start=home.as_tuple())
+    nav = _ApproachesRunOutOfBudget(home)
+    for target in (Pose2(6.5, 3.0, 0.0), Pose2(7.0, 3.0, 0.0)):
+        out = evaluate_target(world, "o1", home, target, world.robot.goal, nav=nav)
+        assert isinstance(out, RejectedCandidate) and out.kind == "approach_blocked", out
+    assert nav.others == 0

@@ -455,6 +455,15 @@ class _Planner:
         base_pose = self.pusher.contact_pose
         standoff = self.params.push.standoff
         tl = self.params.nav_time_limit
+        # Phi_man, first the approach: it depends on the first contact mode only, so its answer (cached by
+        # the navigation context) serves every candidate pushed from that face, where the downstream query
+        # below is new for each target
+        approach_pose = base_pose(plan.poses[0], size, segs[0][2], standoff)
+        appr = self.nav.plan(self.world, self.robot_pose, approach_pose, time_limit=tl)
+        if not appr.ok:
+            region = self.robot_region(approach_pose, grow=0.5)
+            return RejectedCandidate(target, "approach_blocked", self.movables_hit(region) + self.fixed_hit(region),
+                                     f"robot cannot reach the first contact ({appr.status})")
         # Phi_nav (Eq. 8): downstream navigation in the updated world
         robot_after = base_pose(final, size, segs[-1][2], standoff)
         down_world = world_after.without_movables(self.ignore) if self.ignore else world_after
@@ -463,13 +472,7 @@ class _Planner:
         retrace = down.status == "timeout" and self.returns_home
         if not down.ok and not retrace:
             return self._no_downstream(target, down_world, robot_after, down.status, culprits)
-        # Phi_man: approach and every contact switch are navigable around the box
-        approach_pose = base_pose(plan.poses[0], size, segs[0][2], standoff)
-        appr = self.nav.plan(self.world, self.robot_pose, approach_pose, time_limit=tl)
-        if not appr.ok:
-            region = self.robot_region(approach_pose, grow=0.5)
-            return RejectedCandidate(target, "approach_blocked", self.movables_hit(region) + self.fixed_hit(region),
-                                     f"robot cannot reach the first contact ({appr.status})")
+        # ... and every contact switch is navigable around the box
         repositions = []
         for (_, _end_a, mode_a), (start_b, _, mode_b) in zip(segs, segs[1:], strict=False):
             q = plan.poses[start_b]
