@@ -175,6 +175,31 @@ def segments_of(modes: Sequence[ContactMode]) -> list[tuple[int, int, ContactMod
     return segs
 
 
+@dataclass(frozen=True)
+class _Bystanders:
+    """The boxes a relocation leaves where they are, as arrays: ids, polygons, bounds (B, 4), the clearance
+    the pushed box keeps from each (B,) and the least gap that keeps it (B,: a clearance is kept as a
+    footprint keeps its margin, see :func:`~namo_bt.planning.exact.touch_for`)."""
+
+    ids: list[str]
+    polygons: np.ndarray
+    bounds: np.ndarray
+    keep: np.ndarray
+    least: np.ndarray
+
+    @classmethod
+    def of(cls, boxes: Sequence[tuple[str, Polygon, tuple[float, ...]]], keep: Sequence[float]) -> _Bystanders:
+        return cls([oid for oid, _, _ in boxes], np.array([p for _, p, _ in boxes], dtype=object),
+                   np.array([b for _, _, b in boxes], dtype=float).reshape(-1, 4), np.array(keep, dtype=float),
+                   np.array([k - touch_for(k) for k in keep], dtype=float))
+
+    def near(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """(N, B) bool: boxes whose bounds come within their clearance of the bounds (lo, hi), each (N, 2)."""
+        b, k = self.bounds, self.keep
+        return ~((b[None, :, 0] >= hi[:, None, 0] + k) | (b[None, :, 2] <= lo[:, None, 0] - k)
+                 | (b[None, :, 1] >= hi[:, None, 1] + k) | (b[None, :, 3] <= lo[:, None, 1] - k))
+
+
 class _Planner:
     """State shared by the candidate evaluations of one plan_relocation call."""
 
@@ -228,8 +253,7 @@ class _Planner:
         check_cancel(nav.cancel, "relocation")      # a distance transform, labelling and dilations of the map
         self.approachable = self.search.approachable_modes(full.occ, robot_pose, self.box.pose)
         self._separation: tuple[str, ...] | None = None
-        self._bystanders: list[tuple[str, Polygon, tuple[float, ...], float]] | None = None
-        self._bystander_cache: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._bystanders: _Bystanders | None = None
         #: relocations whose J_man reaches this cannot make the hypothesis beat the best plan in hand
         self.cost_bound = math.inf
 
@@ -276,32 +300,23 @@ class _Planner:
         the boxes that stay put, which the exact re-check alone would let it graze (a push executed a
         centimetre off its plan must not shove them), or as much as it has at its start (two boxes side by
         side slide along each other). Its target keeps the placement clearance (check_placement)."""
+        by = self._bystander_table()
         x0, y0, x1, y1 = poly.bounds
-        for oid, other, (ox0, oy0, ox1, oy1), keep in self.bystanders():
-            if ox0 >= x1 + keep or ox1 <= x0 - keep or oy0 >= y1 + keep or oy1 <= y0 - keep:
-                continue
-            gap = poly.distance(other)
-            if gap < keep - touch_for(keep):
-                return oid, gap, keep
+        idx = np.flatnonzero(by.near(np.array([[x0, y0]]), np.array([[x1, y1]]))[0])
+        if len(idx):
+            gaps = shapely.distance(poly, by.polygons[idx])
+            bad = np.flatnonzero(gaps < by.least[idx])
+            if len(bad):
+                j, k = int(idx[bad[0]]), int(bad[0])
+                return by.ids[j], float(gaps[k]), float(by.keep[j])
         return None
 
-    def bystanders(self) -> list[tuple[str, Polygon, tuple[float, ...], float]]:
-        """(id, polygon, bounds, clearance to keep) of every other box (see :meth:`bystander_too_near`)."""
+    def _bystander_table(self) -> _Bystanders:
         if self._bystanders is None:
             start, keep = self.box.polygon, self.params.push.box_clearance
-            self._bystanders = [(oid, p, b, min(keep, start.distance(p))) for oid, p, b in self._other_boxes]
+            self._bystanders = _Bystanders.of(self._other_boxes, [min(keep, start.distance(p))
+                                                                  for _, p, _ in self._other_boxes])
         return self._bystanders
-
-    def _bystander_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The other boxes as arrays: polygons (B,), bounds (B, 4), clearance to keep (B,) and the least gap
-        that keeps it (B,)."""
-        if self._bystander_cache is None:
-            rows = self.bystanders()
-            keep = np.array([k for *_, k in rows], dtype=float)
-            self._bystander_cache = (np.array([p for _, p, _, _ in rows], dtype=object),
-                                     np.array([b for _, _, b, _ in rows], dtype=float).reshape(-1, 4), keep,
-                                     np.array([k - touch_for(k) for k in keep.tolist()], dtype=float))
-        return self._bystander_cache
 
     def _keeps_bystander_clearance(self, poses: np.ndarray) -> np.ndarray:
         """Per box pose (N, 3): True when it keeps its clearance from the boxes that stay put (the test of
@@ -309,17 +324,14 @@ class _Planner:
         poses, and a large room has hundreds of boxes)."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         out = np.ones(len(poses), dtype=bool)
-        polys, bounds, keep, least = self._bystander_arrays()
-        if not len(polys):
+        by = self._bystander_table()
+        if not len(by.ids):
             return out
         corners = rectangle_corners(poses, self.box.size[0] / 2.0, self.box.size[1] / 2.0)
-        lo, hi = corners.min(axis=1), corners.max(axis=1)
-        near = ~((bounds[None, :, 0] >= hi[:, None, 0] + keep) | (bounds[None, :, 2] <= lo[:, None, 0] - keep)
-                 | (bounds[None, :, 1] >= hi[:, None, 1] + keep) | (bounds[None, :, 3] <= lo[:, None, 1] - keep))
-        pose_i, box_j = np.nonzero(near)
+        pose_i, box_j = np.nonzero(by.near(corners.min(axis=1), corners.max(axis=1)))
         if len(pose_i):
-            gaps = shapely.distance(shapely.polygons(corners[pose_i]), polys[box_j])
-            out[pose_i[gaps < least[box_j]]] = False
+            gaps = shapely.distance(shapely.polygons(corners[pose_i]), by.polygons[box_j])
+            out[pose_i[gaps < by.least[box_j]]] = False
         return out
 
     def fixed_hit(self, region: Polygon) -> tuple[str, ...]:
