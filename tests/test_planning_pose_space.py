@@ -1,15 +1,23 @@
-"""The pose-space proof's components, labelled heading bin by heading bin (so the labelling can be cancelled
+"""The pose-space proof: it proves closed a slot a few centimetres narrower than the footprint, never rules
+out a free pose, and its components, labelled heading bin by heading bin (so the labelling can be cancelled
 between bins), connect exactly the cells that one 3-D labelling in the 26-neighbourhood with the heading
 axis wrapping round connects."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy import ndimage
+from shapely import affinity
+from shapely.geometry import box
 
+from namo_bt.geometry import Pose2
 from namo_bt.planning.cancel import PlanningCancelled
-from namo_bt.planning.pose_space import _components
+from namo_bt.planning.grid import OccupancyGrid
+from namo_bt.planning.navigation import plan_path
+from namo_bt.planning.pose_space import HEADING_BINS, _components, pose_space_connected, possibly_free
 
 
 def _reference_components(free: np.ndarray) -> np.ndarray:
@@ -72,3 +80,59 @@ def test_a_label_pair_shared_by_hundreds_of_cells_still_joins_the_blocks():
     labels, root = _components(free)
     ids = root[labels]
     assert len(np.unique(ids)) == 1 and ids.min() > 0
+
+
+FOOTPRINT, MARGIN = (0.9, 0.6), 0.05      # grown by the margin: 1.0 x 0.7 m
+
+
+def _two_rooms(slot: float, centre: float = 2.0) -> OccupancyGrid:
+    """Two rooms joined by a slot of width ``slot`` in a 0.2 m wall (x = 3 .. 3.2)."""
+    walls = [box(3.0, 0.0, 3.2, centre - slot / 2.0), box(3.0, centre + slot / 2.0, 3.2, 4.0)]
+    return OccupancyGrid.from_polygons((0, 0, 6, 4), walls, 0.05)
+
+
+@pytest.mark.parametrize("slot", [0.60, 0.64])
+def test_a_slot_a_few_centimetres_narrower_than_the_footprint_is_proven_closed(slot):
+    """The footprint with its margin is 0.7 m wide: a slot of 0.64 m is closed by 6 cm. Wholly covered cell
+    centres against a rectangle shrunk by a cell diagonal and the corners' swing could not show it (the
+    search then ran to its budget and a sampling fallback); the half-cell lattice of polygon points
+    against what a cell's poses really cover does."""
+    grid = _two_rooms(slot)
+    a, b = Pose2(1.5, 2.0, 0.0), Pose2(4.5, 2.0, 0.0)
+    assert not pose_space_connected(grid, a, b, FOOTPRINT, MARGIN)
+    res = plan_path(grid, a, b, FOOTPRINT, MARGIN, time_limit=600.0)
+    assert res.status == "no_path"
+
+
+def test_a_slot_the_footprint_fits_stays_connected_and_is_driven_through():
+    grid = _two_rooms(0.74, centre=2.013)
+    a, b = Pose2(1.5, 2.0, 0.0), Pose2(4.5, 2.0, 0.0)
+    assert pose_space_connected(grid, a, b, FOOTPRINT, MARGIN)
+    res = plan_path(grid, a, b, FOOTPRINT, MARGIN, time_limit=600.0)
+    assert res.ok and grid.path_free(res.path, FOOTPRINT, MARGIN)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_polygon_proof_never_rules_out_a_free_pose_among_rotated_boxes(seed):
+    """Soundness on clutter: every free pose (exact test, touch allowance included) of 200 000 drawn at
+    random, the bounds' edges too, lies in a possibly free cell, at the full and a coarse heading count."""
+    rng = np.random.default_rng(seed)
+    polys = []
+    for _ in range(14):
+        w, h = rng.uniform(0.1, 1.2, 2)
+        shape = affinity.rotate(box(-w / 2, -h / 2, w / 2, h / 2), rng.uniform(0, 180))
+        polys.append(affinity.translate(shape, *rng.uniform(0, [6, 5])))
+    bounds = (0.0, 0.0, 6.0 + rng.uniform(0, 0.04), 5.0 + rng.uniform(0, 0.04))
+    grid = OccupancyGrid.from_polygons(bounds, polys, 0.05)
+    n = 200_000
+    poses = np.column_stack([rng.uniform(0, bounds[2], n), rng.uniform(0, bounds[3], n),
+                             rng.uniform(-math.pi, math.pi, n)])
+    free = grid.poses_free(poses, FOOTPRINT, MARGIN)
+    assert free.sum() > 20_000
+    i = np.floor(poses[:, 1] / 0.05).astype(int)
+    j = np.floor(poses[:, 0] / 0.05).astype(int)
+    for bins in (HEADING_BINS, 16):
+        pf = possibly_free(grid, FOOTPRINT, MARGIN, bins)
+        k = np.rint(poses[:, 2] / (2 * math.pi / bins)).astype(int) % bins
+        assert pf[k, i, j][free].all()
+        assert pf.mean() < 0.5                        # and it rules out much of the blocked space

@@ -1,27 +1,37 @@
 """Orientation-aware proof that no path exists: a coarse (x, y, theta) configuration-space flood fill.
 
 The inscribed-disc test (:func:`~namo_bt.planning.grid.centre_connected`) only knows the footprint's width.
-This test also knows its length and heading: configuration cell (i, j, b) (grid cell x heading bin) is
-*possibly free* unless an occupied cell centre (a cell surely inside an obstacle, when the grid has exact
-polygons: :attr:`~namo_bt.planning.grid.OccupancyGrid.core`) lies strictly inside the footprint rectangle at the cell
-centre and bin heading, shrunk by how far any pose of the cell can move a point of the rectangle
-(half a cell diagonal + corner radius x half a bin). Every free pose lies in a possibly free cell, and a
-continuous motion only passes between neighbouring cells (26-neighbourhood, heading wraps), so start and
-goal in different connected components of the possibly free cells prove that no path exists. The maps are
-built once per grid and footprint (FFT dilation per heading bin) and only when a search needs them.
+This test also knows its length and heading. Configuration cell (i, j, b) (grid cell x heading bin) is
+*possibly free* unless some point surely inside an obstacle lies strictly inside the footprint at *every*
+pose of the cell (centre anywhere in the grid cell, heading within half a bin of the bin's). Every free pose
+lies in a possibly free cell, and a continuous motion only passes between neighbouring cells
+(26-neighbourhood, heading wraps), so start and goal in different connected components of the possibly
+free cells prove that no path exists.
+
+With the real polygons (every planning grid has them) the obstacle points are a lattice of half a cell
+(cell corners, edge midpoints and centres) tested against the polygons, and the set a cell's poses all
+cover is computed per point, exactly for the translations and up to millimetres for the headings (see
+:func:`_kernel`): a doorway 6 cm narrower than the footprint and its margin is proven closed. A grid
+without polygons falls back to occupied cell centres against the rectangle shrunk by how far a cell's
+poses move its corners. The maps are built once per grid and footprint (FFT correlation per heading bin)
+and only when a search needs them.
 """
 
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 
 import numpy as np
+import shapely
+from scipy import fft as sfft
 from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from namo_bt.geometry import Pose2
 from namo_bt.planning.cancel import CancelChecker, check_cancel
+from namo_bt.planning.exact import touch_for
 from namo_bt.planning.grid import EPS, OccupancyGrid
 
 #: Heading bins of the configuration-space maps.
@@ -56,8 +66,19 @@ def possibly_free(grid: OccupancyGrid, footprint: tuple[float, float], margin: f
     ``cancel`` is polled once per heading bin."""
     key = ("_pose_space", float(footprint[0]), float(footprint[1]), float(margin), bins)
     cached = grid.cache.get(key)
-    if cached is not None:
-        return cached
+    if cached is None:
+        if grid.exact is not None:
+            cached = _possibly_free_exact(grid, footprint, margin, bins, cancel)
+        else:
+            cached = _possibly_free_cells(grid, footprint, margin, bins, cancel)
+        grid.cache[key] = cached
+    return cached
+
+
+def _possibly_free_cells(grid: OccupancyGrid, footprint: tuple[float, float], margin: float, bins: int,
+                         cancel: CancelChecker | None) -> np.ndarray:
+    """The test on a grid without polygons: occupied cell centres against the rectangle shrunk by how far
+    any pose of a configuration cell moves a point of it."""
     shp = grid.shape_for(footprint, margin)
     res = grid.resolution
     half_bin = math.pi / bins
@@ -67,9 +88,7 @@ def possibly_free(grid: OccupancyGrid, footprint: tuple[float, float], margin: f
     out = np.ones((bins, ny, nx), dtype=bool)
     if a > 0 and b > 0:
         r = math.ceil(math.hypot(a, b) / res) + 1
-        # cells surely inside an obstacle (with exact polygons, an occupied cell may be mostly free)
-        sure = grid.core if grid.core is not None else grid.occupied
-        occ = np.pad(sure, r, constant_values=True)     # outside the bounds is blocked
+        occ = np.pad(grid.occupied, r, constant_values=True)     # outside the bounds is blocked
         shape = (occ.shape[0] + 2 * r, occ.shape[1] + 2 * r)
         spectrum = np.fft.rfft2(occ.astype(np.float32), s=shape)
         off = np.arange(-r, r + 1) * res
@@ -85,8 +104,122 @@ def possibly_free(grid: OccupancyGrid, footprint: tuple[float, float], margin: f
             out[k] = ~_dilate(spectrum, shape, kernel, occ.shape)[r:r + ny, r:r + nx]
             if bins % 2 == 0:
                 out[k + bins // 2] = out[k]
-    grid.cache[key] = out
     return out
+
+
+def _possibly_free_exact(grid: OccupancyGrid, footprint: tuple[float, float], margin: float, bins: int,
+                         cancel: CancelChecker | None) -> np.ndarray:
+    """The test on a grid with polygons: obstacle points on the half-cell lattice (see
+    :func:`_obstacle_points`) against the set of points that every pose of a configuration cell covers
+    (see :func:`_kernel`); one FFT correlation per heading bin sums the four lattice phases."""
+    shp = grid.shape_for(footprint, margin)
+    res = grid.resolution
+    inset = touch_for(margin) + EPS           # a footprint may overlap an obstacle by the touch allowance
+    a, b = shp.half_length - inset, shp.half_width - inset
+    ny, nx = grid.occupied.shape
+    out = np.ones((bins, ny, nx), dtype=bool)
+    r = math.ceil(math.hypot(a, b) / res) + 2
+    points = _obstacle_points(grid, r)
+    # (at least the linear correlation's size, so nothing wraps round; sizes the FFT is fast at)
+    shape = tuple(sfft.next_fast_len(n + 2 * r, real=True) for n in points[0].shape)
+    spectra = [sfft.rfft2(p.astype(np.float32), s=shape) for p in points]
+    kernels = _kernel_spectra(a, b, res, bins, r, shape)
+    for k in range((bins + 1) // 2):      # a rectangle at yaw + pi is the same rectangle
+        check_cancel(cancel, "pose-space proof")
+        total = spectra[0] * kernels[k][0]
+        for spectrum, kernel in zip(spectra[1:], kernels[k][1:], strict=True):
+            total += spectrum * kernel
+        full = sfft.irfft2(total, s=shape)
+        out[k] = ~(full[2 * r:2 * r + ny, 2 * r:2 * r + nx] > 0.5)
+        if bins % 2 == 0:
+            out[k + bins // 2] = out[k]
+    return out
+
+
+#: Obstacle points of the exact test, per cell (x, y in cells from its lower left corner): the corner, the
+#: two edge midpoints and the centre make a lattice of half a cell, so that no obstacle boundary lies more
+#: than half a cell from a point inside it (cell centres of wholly covered cells lie up to 1.5 cells in).
+PHASES = ((0.0, 0.0), (0.5, 0.0), (0.0, 0.5), (0.5, 0.5))
+#: Headings sampled across a bin in :func:`_kernel` (the arc between two samples is bounded, see there).
+ROTATION_SAMPLES = 9
+
+
+def _obstacle_points(grid: OccupancyGrid, pad: int) -> list[np.ndarray]:
+    """Per phase of PHASES, (ny + 2 pad, nx + 2 pad) bool: lattice point (i, j) of that phase lies in an
+    obstacle or outside the bounds (the padding). Points of wholly covered (core) cells are inside; the
+    others are tested against each polygon over its bounding box (points on its boundary count)."""
+    res = grid.resolution
+    xmin, ymin, xmax, ymax = grid.bounds
+    ny, nx = grid.occupied.shape
+    out = []
+    for fx, fy in PHASES:
+        inside = grid.core.copy()
+        for poly in grid.exact.polygons:
+            x0, y0, x1, y1 = poly.bounds
+            j0, j1 = max(0, math.ceil((x0 - xmin) / res - fx)), min(nx - 1, math.floor((x1 - xmin) / res - fx))
+            i0, i1 = max(0, math.ceil((y0 - ymin) / res - fy)), min(ny - 1, math.floor((y1 - ymin) / res - fy))
+            if j1 < j0 or i1 < i0:
+                continue
+            px = xmin + (np.arange(j0, j1 + 1) + fx) * res
+            py = ymin + (np.arange(i0, i1 + 1) + fy) * res
+            inside[i0:i1 + 1, j0:j1 + 1] |= shapely.intersects_xy(poly, px[None, :], py[:, None])
+        px = xmin + (np.arange(nx) + fx) * res
+        py = ymin + (np.arange(ny) + fy) * res
+        outside = (py[:, None] > ymax) | (px[None, :] > xmax)     # the last row/column may stick out
+        out.append(np.pad(inside | outside, pad, constant_values=True))
+    return out
+
+
+#: Kernel spectra kept (see :func:`_kernel_spectra`): one per map shape and footprint, ~40 MB each.
+KERNEL_SPECTRA_KEPT = 2
+_KERNEL_SPECTRA: OrderedDict = OrderedDict()
+
+
+def _kernel_spectra(a: float, b: float, res: float, bins: int, r: int, shape: tuple[int, int]) -> list:
+    """Per heading bin (the first half), the spectra of the four phases' flipped kernels at ``shape``: they
+    depend on the footprint and map shape only, so the many world variants of one map share them."""
+    key = (round(a, 9), round(b, 9), res, bins, r, shape)
+    found = _KERNEL_SPECTRA.get(key)
+    if found is not None:
+        _KERNEL_SPECTRA.move_to_end(key)
+        return found
+    found = [[_padded_spectrum(_kernel(a, b, res, 2.0 * math.pi * k / bins, math.pi / bins, r, phase)[::-1, ::-1],
+                               shape) for phase in PHASES] for k in range((bins + 1) // 2)]
+    while len(_KERNEL_SPECTRA) >= KERNEL_SPECTRA_KEPT:
+        _KERNEL_SPECTRA.popitem(last=False)
+    _KERNEL_SPECTRA[key] = found
+    return found
+
+
+def _padded_spectrum(kernel: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``rfft2(kernel, s=shape)`` for a small kernel: the row transforms of the zero rows are skipped."""
+    return sfft.fft(sfft.rfft(kernel, n=shape[1], axis=1), n=shape[0], axis=0)
+
+
+def _kernel(a: float, b: float, res: float, yaw: float, half_bin: float, r: int,
+            phase: tuple[float, float]) -> np.ndarray:
+    """(2r+1, 2r+1) float32: 1 where a lattice point of ``phase`` at cell offset (u - r, v - r) lies strictly
+    inside the (2a x 2b) rectangle at every pose of the configuration cell (centre anywhere in the cell,
+    heading within ``half_bin`` of ``yaw``).
+
+    For a fixed heading the points a cell's poses see form the point minus the cell square, whose images
+    are the convex hull of its four corners' images: testing the corners suffices for the convex
+    rectangle. Headings are sampled; between two samples a point of radius rho moves at most
+    rho * 2 sin(step / 4) from the nearer one, and the rectangle is shrunk by that much."""
+    off = np.arange(-r, r + 1, dtype=float)
+    qx = ((off[None, :] + phase[0] - 0.5) * res)[None]       # (1, 1, 2r+1): offsets of the lattice points
+    qy = ((off[:, None] + phase[1] - 0.5) * res)[None]       # (1, 2r+1, 1)
+    step = 2.0 * half_bin / (ROTATION_SAMPLES - 1)
+    slack = (np.hypot(qx, qy) + res / math.sqrt(2.0)) * 2.0 * math.sin(step / 4.0)
+    theta = yaw + np.linspace(-half_bin, half_bin, ROTATION_SAMPLES)
+    corner = np.array([-0.5, 0.5]) * res
+    c = np.repeat(np.cos(theta), 4)[:, None, None]            # every (heading sample, square corner)
+    s = np.repeat(np.sin(theta), 4)[:, None, None]
+    tx = np.tile(np.repeat(corner, 2), ROTATION_SAMPLES)[:, None, None]
+    ty = np.tile(np.tile(corner, 2), ROTATION_SAMPLES)[:, None, None]
+    dx, dy = qx - tx, qy - ty
+    ok = ((np.abs(c * dx + s * dy) < a - slack) & (np.abs(c * dy - s * dx) < b - slack)).all(axis=0)
+    return ok.astype(np.float32)
 
 
 def _components(free: np.ndarray, cancel: CancelChecker | None = None) -> tuple[np.ndarray, np.ndarray]:
