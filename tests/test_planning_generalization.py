@@ -121,3 +121,15 @@ def test_a_forced_hypothesis_is_expanded_although_it_cannot_win():
     assert forced.hypothesis is not None and forced.hypothesis.label == "NAMO-B" and forced.hypothesis.feasible
     default = MissionPlanningService().decide(scene, None)
     assert default.hypothesis.label == "NAMO-A"
+
+
+def test_a_scene_without_movable_boxes_is_planned_by_the_navigation_query_alone():
+    """Nothing to push, so no reference paths, blockers or NAMO row: one navigation query (there were two:
+    the second looked for an alternative reference path round a wall along the first)."""
+    plan = plan_namo(scene(fixed=doorway(1.2)))
+    assert [h.strategy for h in plan.hypotheses] == ["navigation-only"]
+    assert plan.selected == 0 and plan.reference_paths == []
+    assert plan.nav_queries == 1
+    closed = plan_namo(scene(fixed=[{"id": "cage", "center": [8.5, 3.0], "size": [0.2, 6.0]}], goal=(9.3, 3.0, 90)))
+    assert closed.selected is None
+    assert closed.hypotheses[-1].reason.startswith("no route even with all movables removed (")

@@ -154,8 +154,12 @@ def decide_detour_or_interact(scene: Scene, ctx: PlanningContext, *, prune: bool
     say = ctx.progress
     hyps = [navigation_hypothesis(scene, ctx)]
     check_cancel(ctx.cancel, "planning")
-    say("reference paths with all movables removed")
-    refs = reference_paths(scene, ctx.nav, max_paths=max_reference_paths, progress=say)
+    if scene.movable:
+        say("reference paths with all movables removed")
+        refs = reference_paths(scene, ctx.nav, max_paths=max_reference_paths, progress=say)
+    else:          # nothing to push: the navigation-only hypothesis is the whole answer
+        say("no movable boxes: no NAMO hypothesis")
+        refs = []
     seen: set[frozenset[str]] = set()
     namo_hyps: list[Hypothesis] = []
     best = hyps[0].J_total if hyps[0].feasible else math.inf
