@@ -1,4 +1,4 @@
-"""The pose-space proof: it proves closed a slot a few centimetres narrower than the footprint, never rules
+"""The pose-space proof: it proves closed a slot 10 cm narrower than the footprint, never rules
 out a free pose, and its components, labelled heading bin by heading bin (so the labelling can be cancelled
 between bins), connect exactly the cells that one 3-D labelling in the 26-neighbourhood with the heading
 axis wrapping round connects."""
@@ -91,13 +91,13 @@ def _two_rooms(slot: float, centre: float = 2.0) -> OccupancyGrid:
     return OccupancyGrid.from_polygons((0, 0, 6, 4), walls, 0.05)
 
 
-@pytest.mark.parametrize("slot", [0.60, 0.64])
-def test_a_slot_a_few_centimetres_narrower_than_the_footprint_is_proven_closed(slot):
-    """The footprint with its margin is 0.7 m wide: a slot of 0.64 m is closed by 6 cm. Wholly covered cell
-    centres against a rectangle shrunk by a cell diagonal and the corners' swing could not show it (the
-    search then ran to its budget and a sampling fallback); the half-cell lattice of polygon points
-    against what a cell's poses really cover does."""
-    grid = _two_rooms(slot)
+@pytest.mark.parametrize("offset", [0.0, 0.013, 0.027, 0.041])
+def test_a_slot_ten_centimetres_narrower_than_the_footprint_is_proven_closed(offset):
+    """The footprint with its margin is 0.7 m wide: a 0.6 m slot is closed by 10 cm, wherever it lies against
+    the grid. Wholly covered cell centres against a rectangle shrunk by a cell diagonal and the corners'
+    swing could not show it (the search then ran to its budget and a sampling fallback); the half-cell
+    lattice of polygon points against what a cell's poses really cover does."""
+    grid = _two_rooms(0.60, centre=2.0 + offset)
     a, b = Pose2(1.5, 2.0, 0.0), Pose2(4.5, 2.0, 0.0)
     assert not pose_space_connected(grid, a, b, FOOTPRINT, MARGIN)
     res = plan_path(grid, a, b, FOOTPRINT, MARGIN, time_limit=600.0)

@@ -11,10 +11,10 @@ free cells prove that no path exists.
 With the real polygons (every planning grid has them) the obstacle points are a lattice of half a cell
 (cell corners, edge midpoints and centres) tested against the polygons, and the set a cell's poses all
 cover is computed per point, exactly for the translations and up to millimetres for the headings (see
-:func:`_kernel`): a doorway 6 cm narrower than the footprint and its margin is proven closed. A grid
-without polygons falls back to occupied cell centres against the rectangle shrunk by how far a cell's
-poses move its corners. The maps are built once per grid and footprint (FFT correlation per heading bin)
-and only when a search needs them.
+:func:`_kernel`): a slot 10 cm narrower than the footprint with its margin is proven closed wherever it
+lies against the grid (the old cell-centre test needed about 20 cm). A grid without polygons falls back
+to occupied cell centres against the rectangle shrunk by how far a cell's poses move its corners. The maps
+are built once per grid and footprint (FFT correlation per heading bin) and only when a search needs them.
 """
 
 from __future__ import annotations
