@@ -20,6 +20,7 @@ are built once per grid and footprint (FFT correlation per heading bin) and only
 from __future__ import annotations
 
 import math
+import threading
 from collections import OrderedDict
 
 import numpy as np
@@ -170,24 +171,28 @@ def _obstacle_points(grid: OccupancyGrid, pad: int) -> list[np.ndarray]:
     return out
 
 
-#: Kernel spectra kept (see :func:`_kernel_spectra`): one per map shape and footprint, ~40 MB each.
-KERNEL_SPECTRA_KEPT = 2
+#: Kernel spectra kept (see :func:`_kernel_spectra`): the last map shape and footprint's (40-60 MB; the world
+#: variants of one planning call share one map shape).
+KERNEL_SPECTRA_KEPT = 1
 _KERNEL_SPECTRA: OrderedDict = OrderedDict()
+_KERNEL_SPECTRA_LOCK = threading.Lock()       # planning may run in a worker thread beside another
 
 
 def _kernel_spectra(a: float, b: float, res: float, bins: int, r: int, shape: tuple[int, int]) -> list:
     """Per heading bin (the first half), the spectra of the four phases' flipped kernels at ``shape``: they
     depend on the footprint and map shape only, so the many world variants of one map share them."""
     key = (round(a, 9), round(b, 9), res, bins, r, shape)
-    found = _KERNEL_SPECTRA.get(key)
-    if found is not None:
-        _KERNEL_SPECTRA.move_to_end(key)
-        return found
+    with _KERNEL_SPECTRA_LOCK:
+        found = _KERNEL_SPECTRA.get(key)
+        if found is not None:
+            _KERNEL_SPECTRA.move_to_end(key)
+            return found
     found = [[_padded_spectrum(_kernel(a, b, res, 2.0 * math.pi * k / bins, math.pi / bins, r, phase)[::-1, ::-1],
                                shape) for phase in PHASES] for k in range((bins + 1) // 2)]
-    while len(_KERNEL_SPECTRA) >= KERNEL_SPECTRA_KEPT:
-        _KERNEL_SPECTRA.popitem(last=False)
-    _KERNEL_SPECTRA[key] = found
+    with _KERNEL_SPECTRA_LOCK:
+        while len(_KERNEL_SPECTRA) >= KERNEL_SPECTRA_KEPT:
+            _KERNEL_SPECTRA.popitem(last=False)
+        _KERNEL_SPECTRA[key] = found
     return found
 
 
