@@ -127,8 +127,10 @@ def _cancel_after_cpu(scene, cpu_s: float) -> tuple[str, float | None]:
 def test_cancelled_plan_namo_stops_within_50_ms_of_cpu():
     scene = load_scene(TINY)
     _cancel_after_cpu(scene, 1.0)                # warm-up: the planner's lazy imports are done
-    total = _plan_cpu(scene)                     # how long a whole plan takes on this machine, now
-    for fraction in (0.1, 0.3, 0.5, 0.7):        # cancel at points spread over that plan (it varies by ~20 %)
+    # how long a whole plan takes on this machine, now: the least of three (one plan's CPU time varies by
+    # ~25 %, so a single slow measurement put the 0.7 point past the end of a later, faster plan)
+    total = min(_plan_cpu(scene) for _ in range(3))
+    for fraction in (0.1, 0.3, 0.5, 0.7):        # cancel at points spread over that plan
         cpu_s = fraction * total
         end, after = _cancel_after_cpu(scene, cpu_s)
         assert end == "cancelled" and after is not None, (cpu_s, end)
