@@ -67,6 +67,10 @@ BAN_RADIUS = 0.35
 CANCEL_CHECK_EVERY = 1
 #: Poses given to the exact re-check between two polls of the cancel checker.
 EXACT_CHUNK = 256
+#: Expanded box poses whose collision verdicts a push search keeps for the next searches of the same box
+#: (~0.4 kB each): the searches of one relocation start at the same pose, so most of their expansions
+#: (two in three, measured on doorway boxes) are poses an earlier search already tested.
+EXPANDED_KEPT = 50_000
 
 
 @dataclass(frozen=True)
@@ -101,6 +105,19 @@ class PushPlan:
     @property
     def switches(self) -> int:
         return sum(1 for a, b in zip(self.modes, self.modes[1:], strict=False) if a != b)
+
+
+@dataclass
+class _Expanded:
+    """The goal-independent verdicts of one expanded box pose q (exact float tuple): which modes' next box
+    pose is free, the robot poses of the expansion (contact after the step, contact and pre-contact before
+    it) that are free, and which of those verdicts are final (raster-free, or re-checked exactly: the
+    exact re-check is only made where a search needed it), and the face switches found plausible at q."""
+
+    box_ok: np.ndarray
+    robot_free: np.ndarray
+    robot_known: np.ndarray
+    plausible: dict[tuple[str, str], bool]
 
 
 @dataclass
@@ -227,6 +244,8 @@ class PushSearch:
         self._geo_fields: dict[tuple[int, int, float], np.ndarray] = {}
         self._graph = None
         self._geo_flat: tuple | None = None
+        #: verdicts of expanded box poses, shared by the searches of this box (see EXPANDED_KEPT)
+        self._expanded: dict[tuple[float, float, float], _Expanded] = {}
         #: whether any mode turns the box (centre-only pushers cannot: their plans keep the box heading)
         self.can_turn = bool(np.max(np.abs(self.table.motion[:, 2])) > 1e-9)
         self.max_dtheta = float(np.max(np.abs(self.table.motion[:, 2]))) or 1e-6
@@ -253,24 +272,38 @@ class PushSearch:
         return _exact_in_band(poses, self._robot_band, lambda p: self.exact.poses_free(p, self.fp, self.margin),
                               self.cancel)
 
-    def _robot_free_where_needed(self, poses: np.ndarray, after_needed: np.ndarray,
+    def _expansion(self, q: tuple[float, float, float], allp: np.ndarray, n_modes: int) -> _Expanded:
+        """The verdicts kept for box pose ``q`` (``allp``: its expansion's box and robot poses), made now
+        when no earlier search expanded it. Every verdict is a function of q alone, so a search sees
+        the same answers whether they are recalled or made."""
+        rec = self._expanded.get(q)
+        if rec is None:
+            free = self.robot_cs.free(allp[n_modes:])
+            known = free.copy() if self.exact is not None else np.ones(len(free), dtype=bool)
+            rec = _Expanded(self.box_free(allp[:n_modes]), free, known, {})
+            if len(self._expanded) < EXPANDED_KEPT:
+                self._expanded[q] = rec
+        return rec
+
+    def _robot_free_where_needed(self, rec: _Expanded, poses: np.ndarray, after_needed: np.ndarray,
                                  switch_needed: np.ndarray | None) -> np.ndarray:
         """:meth:`robot_free` of one expansion's robot poses (contact after each step, then contact and
-        pre-contact before it), with the exact re-check only where the answer matters: modes whose box
-        step is free, and for the poses before the step only modes that switch."""
-        free = self.robot_cs.free(poses)
-        if self.exact is None or free.all():
-            return free
+        pre-contact before it), with the exact re-check only where the answer matters and was not made
+        before: modes whose box step is free, and for the poses before the step only modes that switch.
+        Entries not needed keep whatever verdict ``rec`` holds (the caller never reads them)."""
+        if rec.robot_known.all():
+            return rec.robot_free
         n = len(after_needed)
         need = np.zeros(len(poses), dtype=bool)
         need[:n] = after_needed
         if switch_needed is not None:
             need[n:2 * n] = switch_needed
             need[2 * n:] = switch_needed
-        todo = np.flatnonzero(need & ~free)
+        todo = np.flatnonzero(need & ~rec.robot_known)
         if len(todo):
-            free[todo] = self._exact_robot(poses[todo])
-        return free
+            rec.robot_free[todo] = self._exact_robot(poses[todo])
+            rec.robot_known[todo] = True
+        return rec.robot_free
 
     def box_free(self, poses: np.ndarray) -> np.ndarray:
         """Box poses clear of everything: raster-free ones (the raster keeps ``box_clearance``), or those the
@@ -473,9 +506,10 @@ class PushSearch:
                 check_cancel(cancel, "push search")
             allp = compose_many(q, local_all)
             nxt = allp[:n_modes]                                           # (M,3) object poses
-            ok = self.box_free(nxt)
+            rec = self._expansion(q, allp, n_modes)
+            ok = rec.box_ok.copy()
             same = arange == m_prev
-            rob = self._robot_free_where_needed(allp[n_modes:], ok, ok & ~same if m_prev >= 0 else None)
+            rob = self._robot_free_where_needed(rec, allp[n_modes:], ok, ok & ~same if m_prev >= 0 else None)
             if m_prev < 0:
                 ok &= start_ok & rob[:n_modes]
             else:
@@ -501,7 +535,8 @@ class PushSearch:
             idx = np.flatnonzero(ok)
             step_len = np.hypot(nxt[idx, 0] - q[0], nxt[idx, 1] - q[1])
             h_all = self.heuristic_many(nxt[idx], goal)
-            plausible: dict[str, bool] = {}
+            plausible = rec.plausible
+            face_prev = faces[m_prev] if m_prev >= 0 else ""
             for mi, sl, hn, qx, qy, qt in zip(idx.tolist(), step_len.tolist(), h_all.tolist(),
                                               nxt[idx, 0].tolist(), nxt[idx, 1].tolist(), nxt[idx, 2].tolist(),
                                               strict=True):
@@ -514,9 +549,9 @@ class PushSearch:
                             f == face and math.hypot(q[0] - bx, q[1] - by) < BAN_RADIUS
                             for bx, by, f in banned_switches):
                         continue
-                    good = plausible.get(face)
+                    good = plausible.get((face_prev, face))
                     if good is None:
-                        good = plausible[face] = self.switch_plausible(q, faces[m_prev], face)
+                        good = plausible[(face_prev, face)] = self.switch_plausible(q, face_prev, face)
                     if not good:
                         continue
                     cost += self.beta + self.gamma * 1.3 * tab.switch_distance[m_prev, mi]
