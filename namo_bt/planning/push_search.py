@@ -27,6 +27,7 @@ from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.distance_field import distance_transform
 from namo_bt.planning.geodesic import shortest_distances
 from namo_bt.planning.grid import OccupancyGrid, cell_graph
+from namo_bt.planning.push_expansion import box_heuristic, compose_pose
 from namo_bt.planning.robot_reach import reach_cells, reachable_region
 from namo_bt.planning.ties import cell_index
 from namo_bt.pushers import LCR, Pusher
@@ -466,7 +467,11 @@ class PushSearch:
         if robot_pose is not None:
             pre0 = compose_many(q0, tab.precontact)
             approach_est = np.hypot(pre0[:, 0] - robot_pose.x, pre0[:, 1] - robot_pose.y)
-        local_all = tab.expansion_local
+        local_all = np.ascontiguousarray(tab.expansion_local, dtype=float)
+        lower, penalty = self._geo_terms()
+        rs = self.raster
+        heuristic_args = (goal.x, goal.y, goal.yaw, self.alpha, self.min_travel / self.max_dtheta, True, lower,
+                          penalty, float(rs.bounds[0]), float(rs.bounds[1]), float(rs.res), rs.nx, rs.ny)
         max_step = float(np.max(np.hypot(tab.motion[:, 0], tab.motion[:, 1])))
         inv_xy, inv_yaw = 1.0 / p.lattice_xy, 1.0 / p.lattice_yaw
         faces = [m.face for m in modes]
@@ -504,7 +509,7 @@ class PushSearch:
                 return PushSearchFailure("budget", expansions)
             if cancel is not None and expansions % CANCEL_CHECK_EVERY == 0:
                 check_cancel(cancel, "push search")
-            allp = compose_many(q, local_all)
+            allp = compose_pose(q[0], q[1], q[2], local_all)
             nxt = allp[:n_modes]                                           # (M,3) object poses
             rec = self._expansion(q, allp, n_modes)
             ok = rec.box_ok.copy()
@@ -534,7 +539,7 @@ class PushSearch:
                 continue
             idx = np.flatnonzero(ok)
             step_len = np.hypot(nxt[idx, 0] - q[0], nxt[idx, 1] - q[1])
-            h_all = self.heuristic_many(nxt[idx], goal)
+            h_all = box_heuristic(allp, n_modes, *heuristic_args)[idx]
             plausible = rec.plausible
             face_prev = faces[m_prev] if m_prev >= 0 else ""
             for mi, sl, hn, qx, qy, qt in zip(idx.tolist(), step_len.tolist(), h_all.tolist(),
