@@ -121,3 +121,23 @@ def test_a_push_needs_room_for_the_pre_contact_pose() -> None:
     res = gs.check_witness(tight, witness)
     assert not res.ok and res.reason == "no turning spot behind the pre-contact pose"
     assert gs.check_witness(scene(pose_x + gs.PUSH_STANDOFF + gs.PUSH_BACKOFF + 0.5), witness).ok
+
+
+def test_an_off_centre_push_needs_a_wall_that_holds_the_box_on_the_side_it_turns_to() -> None:
+    """against_wall-21000 (before): the witness pushed a box standing in front of a doorway north, off-centre
+    away from the wall, so its front swings west, over the doorway, where nothing holds it (in PyBullet it
+    turned 90 deg in 1.4 m). Pushed south the same way, the wall below the doorway holds it (it slid 1.2 m,
+    turning 5.6 deg); a centred push needs no wall."""
+    scene = {"name": "slide", "bounds": [0.0, 0.0, 11.4, 8.2],
+             "robot": {"footprint": list(gs.FOOTPRINT), "start": [9.1, 5.6, 0.0], "goal": [3.9, 7.4, 0.0]},
+             "fixed": [{"id": "wall_n", "center": [5.385, 6.088], "size": [0.206, 4.272], "yaw": 0.0},
+                       {"id": "wall_s", "center": [5.385, 1.407], "size": [0.206, 2.815], "yaw": 0.0}],
+             "movable": [{"id": "b", "center": [5.925, 3.177], "size": [0.869, 0.842, 0.75], "yaw": 0.0}]}
+    world = gs.World(scene)
+    north = gs.Push("b", 90.0, 1.4, -0.2637)       # robot line east of the centre: the front swings west
+    south = gs.Push("b", -90.0, 0.9, 0.2637)       # left of -y is +x: the same line, the front swings west
+    assert not gs.held_while_pushed(world, north)
+    assert gs.held_while_pushed(world, south)
+    assert not gs.held_while_pushed(world, gs.Push("b", -90.0, 0.9, -0.2637))   # front swings east: no wall
+    res = gs.check_witness(scene, gs.Witness(pushes=(north,)))
+    assert not res.ok and "no wall holds it" in res.reason

@@ -16,7 +16,7 @@ import gen_scenes as gs  # noqa: E402
 
 from namo_bt.geometry import footprint_polygon  # noqa: E402
 from namo_bt.planning.namo import plan_namo  # noqa: E402
-from namo_bt.scene import scene_from_dict  # noqa: E402
+from namo_bt.scene import load_scene, scene_from_dict  # noqa: E402
 
 #: (family, seed): a few seeds per family, sized to keep the module within a couple of minutes
 CASES = [("doorway_tight", 3), ("wide_gap", 4), ("l_corridor", 5), ("against_wall", 6), ("goal_covered", 7),
@@ -36,13 +36,26 @@ CASES = [("doorway_tight", 3), ("wide_gap", 4), ("l_corridor", 5), ("against_wal
          ("against_wall", 9001)]
 
 
+#: Cases whose scene the generator no longer draws for that seed (its witnesses changed), kept as drawn
+FROZEN = {("against_wall", 4201): "against_wall_4201.yaml", ("against_wall", 9001): "against_wall_9001.yaml"}
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def case_scene(family: str, seed: int):
+    """The scene of a case: drawn by the generator, or the frozen copy of one it drew before."""
+    frozen = FROZEN.get((family, seed))
+    if frozen is not None:
+        return load_scene(DATA / frozen)
+    return scene_from_dict(gs.generate(family, seed), source=f"{family}-{seed}")
+
+
 def _overlap(a, b) -> float:
     return a.intersection(b).area
 
 
 @pytest.mark.parametrize(("family", "seed"), CASES)
 def test_generated_scene_plans_and_the_plan_is_exactly_collision_free(family: str, seed: int) -> None:
-    scene = scene_from_dict(gs.generate(family, seed), source=f"{family}-{seed}")
+    scene = case_scene(family, seed)
     plan = plan_namo(scene)
     sel = plan.selected_hypothesis
     assert sel is not None, plan.table()
