@@ -30,6 +30,7 @@ from namo_bt.planning.grid import OccupancyGrid, cell_graph
 from namo_bt.planning.push_expansion import box_heuristic, compose_pose
 from namo_bt.planning.robot_reach import reach_cells, reachable_region
 from namo_bt.planning.ties import cell_index
+from namo_bt.planning.wall_slide import WallHold, slide_table
 from namo_bt.pushers import LCR, Pusher
 
 #: Box corners by the two faces they join (object frame signs).
@@ -119,6 +120,8 @@ class _Expanded:
     robot_free: np.ndarray
     robot_known: np.ndarray
     plausible: dict[tuple[str, str], bool]
+    #: (M,) bool: the modes whose step is a slide along a wall at q (see :mod:`~namo_bt.planning.wall_slide`)
+    held: np.ndarray | None = None
 
 
 @dataclass
@@ -247,6 +250,11 @@ class PushSearch:
         self._geo_flat: tuple | None = None
         #: verdicts of expanded box poses, shared by the searches of this box (see EXPANDED_KEPT)
         self._expanded: dict[tuple[float, float, float], _Expanded] = {}
+        #: the fixed obstacles that hold a box pushed off-centre along them (None: no slides; see
+        #: :mod:`~namo_bt.planning.wall_slide`), and the modes' slides
+        self.wall_hold: WallHold | None = None
+        self.slides = slide_table(size, [m.face for m in self.table.modes], self.table.motion, self.table.contact,
+                                  self.p.step)
         #: whether any mode turns the box (centre-only pushers cannot: their plans keep the box heading)
         self.can_turn = bool(np.max(np.abs(self.table.motion[:, 2])) > 1e-9)
         self.max_dtheta = float(np.max(np.abs(self.table.motion[:, 2]))) or 1e-6
@@ -273,18 +281,34 @@ class PushSearch:
         return _exact_in_band(poses, self._robot_band, lambda p: self.exact.poses_free(p, self.fp, self.margin),
                               self.cancel)
 
-    def _expansion(self, q: tuple[float, float, float], allp: np.ndarray, n_modes: int) -> _Expanded:
+    def _expansion(self, q: tuple[float, float, float], allp: np.ndarray, n_modes: int
+                   ) -> tuple[_Expanded, np.ndarray]:
         """The verdicts kept for box pose ``q`` (``allp``: its expansion's box and robot poses), made now
-        when no earlier search expanded it. Every verdict is a function of q alone, so a search sees
-        the same answers whether they are recalled or made."""
+        when no earlier search expanded it, and the expansion's poses with the slides along a wall in place
+        of the held modes' turns. Every verdict is a function of q alone, so a search sees the same answers
+        whether they are recalled or made."""
         rec = self._expanded.get(q)
-        if rec is None:
-            free = self.robot_cs.free(allp[n_modes:])
-            known = free.copy() if self.exact is not None else np.ones(len(free), dtype=bool)
-            rec = _Expanded(self.box_free(allp[:n_modes]), free, known, {})
-            if len(self._expanded) < EXPANDED_KEPT:
-                self._expanded[q] = rec
-        return rec
+        if rec is not None:
+            return rec, (allp if rec.held is None else self._slid(q, allp, rec.held, n_modes))
+        held = self.wall_hold.held(q, self.slides) if self.wall_hold is not None else None
+        if held is not None and held.any():
+            allp = self._slid(q, allp, held, n_modes)
+        else:
+            held = None
+        free = self.robot_cs.free(allp[n_modes:])
+        known = free.copy() if self.exact is not None else np.ones(len(free), dtype=bool)
+        rec = _Expanded(self.box_free(allp[:n_modes]), free, known, {}, held)
+        if len(self._expanded) < EXPANDED_KEPT:
+            self._expanded[q] = rec
+        return rec, allp
+
+    def _slid(self, q: tuple[float, float, float], allp: np.ndarray, held: np.ndarray, n_modes: int) -> np.ndarray:
+        """``allp`` with the held modes' box pose and contact pose after the step replaced by the slide's."""
+        rows = np.flatnonzero(held)
+        out = allp.copy()
+        out[rows] = compose_pose(q[0], q[1], q[2], np.ascontiguousarray(self.slides.motion[rows]))
+        out[n_modes + rows] = compose_pose(q[0], q[1], q[2], np.ascontiguousarray(self.slides.after_contact[rows]))
+        return out
 
     def _robot_free_where_needed(self, rec: _Expanded, poses: np.ndarray, after_needed: np.ndarray,
                                  switch_needed: np.ndarray | None) -> np.ndarray:
@@ -509,9 +533,8 @@ class PushSearch:
                 return PushSearchFailure("budget", expansions)
             if cancel is not None and expansions % CANCEL_CHECK_EVERY == 0:
                 check_cancel(cancel, "push search")
-            allp = compose_pose(q[0], q[1], q[2], local_all)
+            rec, allp = self._expansion(q, compose_pose(q[0], q[1], q[2], local_all), n_modes)
             nxt = allp[:n_modes]                                           # (M,3) object poses
-            rec = self._expansion(q, allp, n_modes)
             ok = rec.box_ok.copy()
             same = arange == m_prev
             rob = self._robot_free_where_needed(rec, allp[n_modes:], ok, ok & ~same if m_prev >= 0 else None)
@@ -521,7 +544,7 @@ class PushSearch:
                 # switching needs the new mode's contact and pre-contact poses free at q
                 ok &= rob[:n_modes] & (same | (rob[n_modes:2 * n_modes] & rob[2 * n_modes:]))
             if math.hypot(goal.x - q[0], goal.y - q[1]) < max_step + p.pos_tol:
-                partial = self._partial_step(q, m_prev, start_ok, goal, p)
+                partial = self._partial_step(q, m_prev, start_ok, goal, p, rec.held)
                 if partial is not None:
                     mi, qn = partial
                     cost = self.alpha * math.hypot(qn[0] - q[0], qn[1] - q[1])
@@ -573,13 +596,16 @@ class PushSearch:
         return PushSearchFailure("exhausted", expansions)
 
     def _partial_step(self, q: tuple[float, float, float], m_prev: int, start_ok: np.ndarray, goal: Pose2,
-                      p: PushSearchParams) -> tuple[int, tuple[float, float, float]] | None:
+                      p: PushSearchParams, held: np.ndarray | None = None
+                      ) -> tuple[int, tuple[float, float, float]] | None:
         """A shorter last step that ends within tolerance of ``goal`` (current mode, or a first mode), the
-        one ending closest; its box and contact poses are checked like a whole step. None if there is none."""
+        one ending closest; its box and contact poses are checked like a whole step (``held``: the modes
+        that slide along a wall at q). None if there is none."""
         tab = self.table
         cand = [m_prev] if m_prev >= 0 else [int(m) for m in np.flatnonzero(start_ok)]
         fr = tab.fractions
-        local = (fr[None, :, None] * tab.motion[cand][:, None, :]).reshape(-1, 3)
+        motion = tab.motion if held is None else np.where(held[:, None], self.slides.motion, tab.motion)
+        local = (fr[None, :, None] * motion[cand][:, None, :]).reshape(-1, 3)
         poses = compose_many(q, local)
         err = np.hypot(poses[:, 0] - goal.x, poses[:, 1] - goal.y)
         yaw_err = np.abs(np.mod(poses[:, 2] - goal.yaw + math.pi, 2.0 * math.pi) - math.pi)

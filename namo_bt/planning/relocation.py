@@ -51,6 +51,7 @@ from namo_bt.planning.relocation_memo import recall, relocation_key, remember
 from namo_bt.planning.retrace import forward_trajectory, way_back
 from namo_bt.planning.slide_clearance import slide_clearance
 from namo_bt.planning.ties import COST_TIE, rank_with_ties
+from namo_bt.planning.wall_slide import WallHold
 from namo_bt.planning.world_nav import NavContext
 from namo_bt.pushers import Pusher, pusher_capability
 from namo_bt.scene import OVERLAP_TOLERANCE, Scene
@@ -205,7 +206,7 @@ class _Planner:
 
     def __init__(self, world: Scene, obstacle_id: str, robot_pose: Pose2, next_goal: Pose2,
                  protect: Polygon | None, ignore: Sequence[str], params: RelocationParams, nav: NavContext,
-                 push_margin: float | None = None):
+                 push_margin: float | None = None, wall_slide: bool = False):
         params = params.for_pusher(params.pusher.on(world.robot.geometry))   # the scene's robot pushes
         self.world = world
         self.oid = obstacle_id
@@ -247,6 +248,8 @@ class _Planner:
                                  exact=exact_grid, cancel=nav.cancel)
         self.search.set_cancel(nav.cancel)
         self.search.box_filter = self._keeps_bystander_clearance
+        if wall_slide:       # off-centre pushes that a wall beside the box holds slide it along the wall
+            self.search.wall_hold = WallHold([p for _, p in self._fixed_polys], world.bounds)
         check_cancel(nav.cancel, "relocation")
         full = ObstacleRaster(world.bounds, polys + [self.box.polygon], resolution=0.05, cancel=nav.cancel)
         check_cancel(nav.cancel, "relocation")
@@ -613,12 +616,13 @@ def _plan_relocation(world: Scene, obstacle_id: str, robot_pose: Pose2, next_goa
     # A box pressed against a wall is pushed along it with the robot beside the wall: a robot as wide as the
     # box keeps less than the safety margin there (a footprint 0.6 m wide on a 0.77 m face, 9 cm from the
     # wall for a 10 cm margin). Only such a box, and only when no push keeps the margin, may be pushed with
-    # the robot this near.
+    # the robot this near, and pushed off-centre so that the wall holds it and it slides along it (a robot
+    # that cannot reach the face's centre: the centre line is too near the wall to turn on).
     if progress:
         progress(f"relocate {obstacle_id}: no push keeps the {pl.push_margin:g} m margin; pushes that keep "
                  f"{params.wall_push_margin:g} m (along a wall)")
     near = _Planner(world, obstacle_id, robot_pose, next_goal, protect, ignore, params, nav,
-                    push_margin=params.wall_push_margin)
+                    push_margin=params.wall_push_margin, wall_slide=True)
     near.cost_bound = cost_bound
     relaxed = _search_relaxing_corridor(near, protect, exclude_targets, progress)
     relaxed.candidates_tried += out.candidates_tried
