@@ -251,7 +251,8 @@ class PushSearch:
         #: verdicts of expanded box poses, shared by the searches of this box (see EXPANDED_KEPT)
         self._expanded: dict[tuple[float, float, float], _Expanded] = {}
         #: the fixed obstacles that hold a box pushed off-centre along them (None: no slides; see
-        #: :mod:`~namo_bt.planning.wall_slide`), and the modes' slides
+        #: :mod:`~namo_bt.planning.wall_slide`), and the modes' slides; set before the first search (the
+        #: expansions kept above hold its answers)
         self.wall_hold: WallHold | None = None
         self.slides = slide_table(size, [m.face for m in self.table.modes], self.table.motion, self.table.contact,
                                   self.p.step)
