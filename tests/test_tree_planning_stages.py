@@ -176,14 +176,21 @@ def _worker_cpu() -> float:
 
 
 def test_halting_a_planning_leaf_stops_its_search_within_50_ms_of_cpu():
-    sc = load_scene("paper-scene-5")        # seconds of planning (the tiny scene now plans in under 0.5 s)
+    sc = load_scene("paper-scene-5")
+    # the leaf is halted halfway through its stage: the stage's own CPU time, the least of three runs (a
+    # planning call's CPU varies by ~25 %, and the faster planner no longer leaves a fixed 0.5 s to spare)
+    costs = []
+    for _ in range(3):          # (the first one also warms the caches the leaf's run finds warm)
+        t0 = time.thread_time()
+        PlanNamoService().decide(sc, None)
+        costs.append(time.thread_time() - t0)
     ex = executive(sc, PlanNamoService())
     ex.tick()
     leaf = ex.tree.find("DecideDetourOrInteract")[0].behaviour
     future = leaf.future
     assert future is not None and leaf.status == py_trees.common.Status.RUNNING
     start = _worker_cpu()
-    while not future.done() and _worker_cpu() - start < 0.5:        # half a CPU second into the search
+    while not future.done() and _worker_cpu() - start < 0.5 * min(costs):
         time.sleep(0.01)
         ex.tick()
     assert not future.done()
