@@ -10,8 +10,33 @@ import numpy as np
 from namo_bt.geometry import Pose2
 from namo_bt.planning.box_raster import ObstacleRaster
 from namo_bt.planning.push_expansion import box_heuristic, compose_pose
-from namo_bt.planning.push_search import PushSearch, compose_many
+from namo_bt.planning.push_search import PushSearch
+from namo_bt.planning.ties import cell_index
 from namo_bt.scene import scene_from_dict
+
+
+def compose_many(q: tuple[float, float, float], local: np.ndarray) -> np.ndarray:
+    """The numpy composition the compiled one replaced (the reference)."""
+    x, y, t = q
+    c, s = math.cos(t), math.sin(t)
+    out = np.empty_like(local)
+    out[:, 0] = x + c * local[:, 0] - s * local[:, 1]
+    out[:, 1] = y + s * local[:, 0] + c * local[:, 1]
+    out[:, 2] = (t + local[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    return out
+
+
+def numpy_heuristic(search: PushSearch, qs: np.ndarray, goal: Pose2) -> np.ndarray:
+    """The numpy heuristic the compiled one replaced (the reference)."""
+    d = np.hypot(goal.x - qs[:, 0], goal.y - qs[:, 1])
+    lower, penalty = search._geo_terms()
+    rs = search.raster
+    i = np.clip(cell_index(qs[:, 1], rs.bounds[1], rs.res), 0, rs.ny - 1)
+    j = np.clip(cell_index(qs[:, 0], rs.bounds[0], rs.res), 0, rs.nx - 1)
+    k = i * rs.nx + j
+    d = np.maximum(d, lower[k]) + penalty[k]
+    turn = np.abs(np.mod(goal.yaw - qs[:, 2] + math.pi, 2.0 * math.pi) - math.pi)
+    return search.alpha * np.maximum(d, turn * (search.min_travel / search.max_dtheta))
 
 
 def test_compose_pose_equals_the_numpy_composition_bit_for_bit():
@@ -47,7 +72,7 @@ def test_box_heuristic_equals_the_numpy_heuristic_bit_for_bit():
                                  rng.uniform(-4.0, 4.0, 400)])
         poses[:100, :2] = np.round(poses[:100, :2] / 0.05) * 0.05
         poses = np.ascontiguousarray(poses)
-        want = search.heuristic_many(poses, goal)
+        want = numpy_heuristic(search, poses, goal)
         got = box_heuristic(poses, len(poses), goal.x, goal.y, goal.yaw, search.alpha,
                             search.min_travel / search.max_dtheta, True, lower, penalty, float(rs.bounds[0]),
                             float(rs.bounds[1]), float(rs.res), rs.nx, rs.ny)

@@ -122,6 +122,8 @@ class _Expanded:
     plausible: dict[tuple[str, str], bool]
     #: (M,) bool: the modes whose step is a slide along a wall at q (see :mod:`~namo_bt.planning.wall_slide`)
     held: np.ndarray | None = None
+    #: the expansion's poses with those slides in place (None: no mode slides at q)
+    slid: np.ndarray | None = None
 
 
 @dataclass
@@ -184,14 +186,10 @@ def _exact_in_band(poses: np.ndarray, band: RectCSpace | None, exact,
 
 
 def compose_many(pose: tuple[float, float, float], local: np.ndarray) -> np.ndarray:
-    """World poses (N,3) of object-frame poses ``local`` (N,3) for an object at ``pose``."""
-    x, y, t = pose
-    c, s = math.cos(t), math.sin(t)
-    out = np.empty_like(local)
-    out[:, 0] = x + c * local[:, 0] - s * local[:, 1]
-    out[:, 1] = y + s * local[:, 0] + c * local[:, 1]
-    out[:, 2] = (t + local[:, 2] + math.pi) % (2 * math.pi) - math.pi
-    return out
+    """World poses (N,3) of object-frame poses ``local`` (N,3) for an object at ``pose``
+    (:func:`~namo_bt.planning.push_expansion.compose_pose`)."""
+    local = np.ascontiguousarray(np.asarray(local, dtype=np.float64).reshape(-1, 3))
+    return compose_pose(float(pose[0]), float(pose[1]), float(pose[2]), local)
 
 
 class PushSearch:
@@ -290,7 +288,7 @@ class PushSearch:
         whether they are recalled or made."""
         rec = self._expanded.get(q)
         if rec is not None:
-            return rec, (allp if rec.held is None else self._slid(q, allp, rec.held, n_modes))
+            return rec, (allp if rec.slid is None else rec.slid)
         held = self.wall_hold.held(q, self.slides) if self.wall_hold is not None else None
         if held is not None and held.any():
             allp = self._slid(q, allp, held, n_modes)
@@ -298,7 +296,7 @@ class PushSearch:
             held = None
         free = self.robot_cs.free(allp[n_modes:])
         known = free.copy() if self.exact is not None else np.ones(len(free), dtype=bool)
-        rec = _Expanded(self.box_free(allp[:n_modes]), free, known, {}, held)
+        rec = _Expanded(self.box_free(allp[:n_modes]), free, known, {}, held, allp if held is not None else None)
         if len(self._expanded) < EXPANDED_KEPT:
             self._expanded[q] = rec
         return rec, allp
@@ -398,17 +396,21 @@ class PushSearch:
         return float(self.heuristic_many(np.array([q], dtype=float), goal)[0])
 
     def heuristic_many(self, qs: np.ndarray, goal: Pose2) -> np.ndarray:
-        """Vectorised :meth:`heuristic` for (N, 3) box poses."""
-        d = np.hypot(goal.x - qs[:, 0], goal.y - qs[:, 1])
+        """Vectorised :meth:`heuristic` for (N, 3) box poses (compiled:
+        :func:`~namo_bt.planning.push_expansion.box_heuristic`)."""
+        qs = np.ascontiguousarray(np.asarray(qs, dtype=np.float64).reshape(-1, 3))
+        return box_heuristic(qs, len(qs), *self._heuristic_args(goal))
+
+    def _heuristic_args(self, goal: Pose2) -> tuple:
+        """:func:`~namo_bt.planning.push_expansion.box_heuristic`'s arguments after the poses, for ``goal``
+        and the current geodesic field (none: the straight distance)."""
         if self._geo is not None:
             lower, penalty = self._geo_terms()
-            rs = self.raster
-            i = np.clip(cell_index(qs[:, 1], rs.bounds[1], rs.res), 0, rs.ny - 1)
-            j = np.clip(cell_index(qs[:, 0], rs.bounds[0], rs.res), 0, rs.nx - 1)
-            k = i * rs.nx + j
-            d = np.maximum(d, lower[k]) + penalty[k]
-        turn = np.abs(np.mod(goal.yaw - qs[:, 2] + math.pi, 2.0 * math.pi) - math.pi)
-        return self.alpha * np.maximum(d, turn * (self.min_travel / self.max_dtheta))
+        else:
+            lower = penalty = np.zeros(1)
+        rs = self.raster
+        return (goal.x, goal.y, goal.yaw, self.alpha, self.min_travel / self.max_dtheta, self._geo is not None,
+                lower, penalty, float(rs.bounds[0]), float(rs.bounds[1]), float(rs.res), rs.nx, rs.ny)
 
     def _geo_terms(self) -> tuple[np.ndarray, np.ndarray]:
         """Flat lookup tables of the geodesic field: lower bound (geodesic - 1.5 cells, -inf where
@@ -493,10 +495,7 @@ class PushSearch:
             pre0 = compose_many(q0, tab.precontact)
             approach_est = np.hypot(pre0[:, 0] - robot_pose.x, pre0[:, 1] - robot_pose.y)
         local_all = np.ascontiguousarray(tab.expansion_local, dtype=float)
-        lower, penalty = self._geo_terms()
-        rs = self.raster
-        heuristic_args = (goal.x, goal.y, goal.yaw, self.alpha, self.min_travel / self.max_dtheta, True, lower,
-                          penalty, float(rs.bounds[0]), float(rs.bounds[1]), float(rs.res), rs.nx, rs.ny)
+        heuristic_args = self._heuristic_args(goal)
         max_step = float(np.max(np.hypot(tab.motion[:, 0], tab.motion[:, 1])))
         inv_xy, inv_yaw = 1.0 / p.lattice_xy, 1.0 / p.lattice_yaw
         faces = [m.face for m in modes]
