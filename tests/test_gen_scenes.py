@@ -141,3 +141,14 @@ def test_an_off_centre_push_needs_a_wall_that_holds_the_box_on_the_side_it_turns
     assert not gs.held_while_pushed(world, gs.Push("b", -90.0, 0.9, -0.2637))   # front swings east: no wall
     res = gs.check_witness(scene, gs.Witness(pushes=(north,)))
     assert not res.ok and "no wall holds it" in res.reason
+
+
+def test_the_nudge_family_stub_stops_the_box_soon_after_the_push_that_opens_the_doorway() -> None:
+    for seed in SEEDS:
+        g = generated("nudge", seed)
+        (push,) = g.witness.pushes
+        assert push.box == "nudge_box" and push.distance < 0.6
+        # the witness's slide opens the doorway; a push 10 cm longer runs the box into the stub
+        longer = g.witness.with_distance(0, push.distance + 0.1)
+        check = gs.check_witness(g.scene, longer)
+        assert not check.ok and check.reason == "box sweep hits an obstacle", (g.name, check)

@@ -33,7 +33,17 @@ CASES = [("doorway_tight", 3), ("wide_gap", 4), ("l_corridor", 5), ("against_wal
          ("against_wall", 5008),
          # failed before: the box stands inside the doorway, 2 mm below the wall line, 10 cm from the jamb;
          # the wall it slides under was not near enough to count (see test_plan_stability)
-         ("against_wall", 9001)]
+         ("against_wall", 9001),
+         # failed before: the box can slide only 0.40 m (seed 0; 0.35-0.39 m, seed 1) along the wall before a
+         # stub stops it, and 0.35 m (0.33 m) opens the doorway; the lattice's target 0.25 m along the slide
+         # does not open it, and its 0.5 m one lies in the stub (where the push ends is a target now, see
+         # tests/test_planning_push_ends.py)
+         ("nudge", 0), ("nudge", 1),
+         # failed before: the first target 0.25 m along the slide is pushed from the face's centre, which the
+         # robot cannot reach beside the wall; the end of the push, 0.47 m, pushed from the anchor beside it,
+         # lay within the failure radius of that target and was skipped (the failure radius is a rule among
+         # lattice points: a push's end is neither hidden by a failed target nor hides one)
+         ("nudge", 30001)]
 
 
 #: Cases whose scene the generator no longer draws for that seed (its witnesses changed), kept as drawn

@@ -722,6 +722,36 @@ def fam_against_wall(rng: random.Random, seed: int) -> Draft | None:
     return None
 
 
+def fam_nudge(rng: random.Random, seed: int) -> Draft | None:
+    """A box pressed against the wall half covers the doorway; a wall stub 25-45 cm below it lets it
+    slide only a little along the wall: just enough to open the doorway, too little for a long push."""
+    d, wx, t = two_rooms(rng, "nudge", seed, height=(7.0, 10.0))
+    door = rng.uniform(0.9, 1.3)
+    yd = rng.uniform(3.0, d.bounds[3] - 3.0)
+    lanes = wall_with_doors(d, "wall", wx, t, [(yd, door)])
+    face = wx - t / 2
+    opening = rng.uniform(0.35, 0.55)                 # left above the box: the 0.6 m robot cannot pass
+    slide = LANE_WIDTH - opening + rng.uniform(0.02, 0.06)
+    travel = slide + rng.uniform(0.02, 0.06)          # where the stub stops the box
+    dx, sy = box_size(rng, 0.76, 1.4), box_size(rng, max(BOX_SIZE[0], door - opening + 0.15), 1.4)
+    top = yd + door / 2 - opening
+    cx, cy = face - dx / 2 - 0.002, top - sy / 2
+    add_box(d, rng, "nudge_box", cx, cy, dx, sy)
+    stub_y = top - sy - travel
+    add_wall(d, "stub", face - dx - rng.uniform(0.1, 0.4), stub_y - rng.uniform(0.15, 0.3), face, stub_y)
+    y_lane = (top - slide + yd + door / 2) / 2
+    lanes.append(Lane((_r(face - dx - TURN_RADIUS - 0.05), _r(y_lane)), (_r(wx + t / 2 + TURN_RADIUS + 0.02),
+                                                                         _r(y_lane))))
+    if not place_robot(d, rng, rooms_regions(d, 0.0, face - dx - 1.2), rooms_regions(d, wx + t / 2, d.bounds[2])):
+        return None
+    robot_x = min(cx, face - TURN_RADIUS - 0.02)
+    d.text = (f"Two rooms; the wall between them has a {door:.2f} m doorway; box nudge_box ({dx:.2f} x "
+              f"{sy:.2f} m) stands pressed against the wall and leaves {opening:.2f} m of it open; a wall "
+              f"stub lets it slide only {travel:.2f} m along the wall, and {slide:.2f} m opens the way.")
+    d.witness = Witness(pushes=(Push("nudge_box", -90.0, _r(slide), _r(robot_x - cx)),), lanes=tuple(lanes))
+    return d if check_witness(d.to_scene(), d.witness).ok else None
+
+
 def fam_goal_covered(rng: random.Random, seed: int) -> Draft | None:
     """A movable box stands on the robot's goal; push it off along one of its face normals."""
     w, h = rng.uniform(6.0, 11.0), rng.uniform(5.0, 9.0)
@@ -882,6 +912,7 @@ FAMILIES: dict[str, Callable[..., Draft | None]] = {
     "wide_gap": fam_wide_gap,
     "l_corridor": fam_l_corridor,
     "against_wall": fam_against_wall,
+    "nudge": fam_nudge,
     "goal_covered": fam_goal_covered,
     "sequence": fam_sequence,
     "clutter": fam_clutter,

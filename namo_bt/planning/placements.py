@@ -14,7 +14,10 @@ where the approach is the robot's straight-line distance to the nearest pre-cont
 "needs a switch" means the target is off every single-mode push curve of the modes the robot can reach
 first (a centre push moves the box straight along the face normal, an off-centre one along an arc; each
 curve ends where the box or the robot's contact pose would collide), so a straight push that opens the
-way is tried before targets that need the robot to walk round the box. The planner
+way is tried before targets that need the robot to walk round the box. Where a blocked push ends, pushed
+as far as it goes, is a candidate too: the lattice's points lie whole spacings apart, and a box slid along a
+wall until a stub stops it, just far enough to open the doorway beside it, or nudged a few centimetres,
+often has none there. The planner
 evaluates candidates in increasing LB and stops when the next LB cannot beat the best J_man found.
 """
 
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import shapely
@@ -30,7 +34,7 @@ from shapely.geometry import Polygon
 from namo_bt.geometry import Pose2
 from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.exact import MARGIN_TOUCH, ExactObstacles, rectangle_corners, touch_for
-from namo_bt.planning.push_search import PushSearch, compose_many
+from namo_bt.planning.push_search import PushSearch, compose_many, compose_many_rows
 from namo_bt.planning.ties import cell_index
 from namo_bt.scene import OVERLAP_TOLERANCE, MovableBox
 
@@ -130,11 +134,15 @@ class CandidateGenerator:
     def __init__(self, search: PushSearch, box: MovableBox, robot_pose: Pose2, approachable: np.ndarray,
                  exact: ExactObstacles, bounds: tuple[float, float, float, float], *, spacing: float,
                  yaw_offsets: tuple[float, ...], clearance: float, protect: Polygon | None,
-                 cancel: CancelChecker | None = None):
+                 cancel: CancelChecker | None = None, end_filter: PushEndRule | None = None):
+        """``end_filter``: which blocked pushes end where they are stopped (see :func:`push_ends`)."""
         self.search = search
         self.cancel = cancel
         self.box = box
-        self.poses, self.keys = lattice_poses(box, bounds, spacing, yaw_offsets if search.can_turn else (0.0,))
+        offsets = yaw_offsets if search.can_turn else (0.0,)
+        self.poses, self.keys = lattice_poses(box, bounds, spacing, offsets)
+        #: keys whose first index reaches this are push ends (one per mode: this + the mode's index)
+        self.end_key0 = len(offsets)
         self.exact = exact
         self.clearance = clearance
         self.protect = protect
@@ -142,7 +150,14 @@ class CandidateGenerator:
         pre = compose_many(box.pose.as_tuple(), tab.precontact)
         reach = approachable if approachable.any() else np.ones(len(pre), dtype=bool)
         self.approach = float(np.min(np.hypot(pre[reach, 0] - robot_pose.x, pre[reach, 1] - robot_pose.y)))
-        self.curves = single_mode_curves(search, box.pose, reach, cancel=cancel)
+        pushes = single_mode_curves(search, box.pose, reach, cancel=cancel, exact=exact, box=box,
+                                    clearance=clearance, end_filter=end_filter)
+        self.curves = np.vstack([pushes.poses, pushes.ends])
+        if len(pushes.ends):    # where blocked pushes end: candidates between the lattice's points
+            modes = pushes.end_modes
+            extra = np.stack([self.end_key0 + modes, np.zeros_like(modes), np.zeros_like(modes)], axis=1)
+            self.poses = np.vstack([self.poses, pushes.ends])
+            self.keys = np.vstack([self.keys, extra.astype(np.int64)])
         faces = np.array([m.face for m in tab.modes])
         other_face = faces[:, None] != faces[None, :]
         self.switch_walk = float(np.min(tab.switch_distance[other_face])) if other_face.any() else 0.0
@@ -151,6 +166,10 @@ class CandidateGenerator:
         self.unplaceable: list[np.ndarray] = []
         #: the least J_man lower bound of a placeable candidate that ``protect`` hid (inf: none hidden)
         self.hidden_bound = math.inf
+
+    def is_push_end(self, key: tuple[int, ...] | np.ndarray) -> bool:
+        """Whether the candidate with lattice index ``key`` is where a blocked push ends (no lattice point)."""
+        return int(key[0]) >= self.end_key0
 
     def level(self, limit: float) -> CandidateSet:
         """Placeable candidates whose geodesic distance lies in (previous limit, ``limit``]."""
@@ -192,24 +211,102 @@ class CandidateGenerator:
         return s.alpha * travel + s.gamma * self.approach + (s.beta + s.gamma * self.switch_walk) * switch
 
 
+class PushEndRule(Protocol):
+    """Which blocked pushes end where they are stopped (see :func:`push_ends`)."""
+
+    def stops(self, pose: np.ndarray) -> bool:
+        """Whether what blocks the box at ``pose`` (3,) may stop a push."""
+
+    def may_end(self, poses: np.ndarray) -> np.ndarray:
+        """(N,) bool: the box poses (N, 3) where a push may end."""
+
+
+#: Resolution (m) of pusher travel at which the end of a blocked push is found (see :func:`push_ends`).
+PUSH_END_RESOLUTION = 0.01
+
+
+@dataclass(frozen=True)
+class PushCurves:
+    """The single-mode pushes from a box pose: the box poses after each free whole step of every mode, and
+    where each blocked push ends (its farthest placeable pose, see :func:`push_ends`)."""
+
+    poses: np.ndarray        # (K, 3) box poses after 1..n whole steps, all modes
+    ends: np.ndarray         # (E, 3) farthest placeable pose of each blocked push
+    end_modes: np.ndarray    # (E,) mode index of each end
+
+
+def mode_step(search: PushSearch, q: tuple[float, float, float], k: int) -> np.ndarray:
+    """Object-frame box motion of one step of mode ``k`` at box pose ``q``: the slide along a wall where
+    the search's wall hold stops the turn (see :mod:`~namo_bt.planning.wall_slide`), else the sticking one."""
+    hold = search.wall_hold
+    if hold is not None and search.table.motion[k, 2] != 0.0 and hold.held(q, search.slides)[k]:
+        return search.slides.motion[k]
+    return search.table.motion[k]
+
+
 def single_mode_curves(search: PushSearch, start: Pose2, modes: np.ndarray, max_steps: int = 80,
-                       cancel: CancelChecker | None = None) -> np.ndarray:
-    """(K, 3) box poses after 1..n pushes of each mode in ``modes`` (bool mask) from ``start``, each curve
-    cut at its first step whose box pose or robot contact pose is blocked (the push cannot go on)."""
+                       cancel: CancelChecker | None = None, exact: ExactObstacles | None = None,
+                       box: MovableBox | None = None, clearance: float = 0.0,
+                       end_filter: PushEndRule | None = None) -> PushCurves:
+    """The pushes of each mode in ``modes`` (bool mask) from ``start`` (slid along a wall where the
+    search's wall hold stops the turn), each cut at its first whole step whose box pose or robot contact
+    pose is blocked (the push cannot go on); with ``exact`` and ``box``, also where each blocked push that
+    keeps the box's heading ends (:func:`push_ends`)."""
     tab = search.table
-    out = []
+    curves, ends, end_modes = [], [], []
     for k in np.flatnonzero(modes).tolist():
         check_cancel(cancel, "relocation targets")
         q = start.as_tuple()
-        step = tab.motion[k][None, :]
         curve = []
         for _ in range(max_steps):
-            q = tuple(compose_many(q, step)[0])
+            q = tuple(compose_many(q, mode_step(search, q, k)[None, :])[0])
             curve.append(q)
         poses = np.array(curve)
         contact = np.array([compose_many(tuple(p), tab.contact[k][None, :])[0] for p in poses])
-        out.append(poses[:_first_blocked(search, poses, contact)])
-    return np.concatenate(out) if out else np.zeros((0, 3))
+        n = _first_blocked(search, poses, contact)
+        curves.append(poses[:n])
+        if n < max_steps and exact is not None and box is not None:
+            end = push_ends(search, start.as_tuple() if n == 0 else curve[n - 1], k, box, exact, clearance, n > 0,
+                            end_filter)
+            # only a push that keeps the box's heading ends between lattice points of its own line (the
+            # lattice is aligned with the box); an arc's end is a target of another kind
+            if end is not None and abs(end[2] - start.yaw) < 1e-9 and np.allclose(poses[:n, 2], start.yaw, atol=1e-9):
+                ends.append(end)
+                end_modes.append(k)
+    return PushCurves(np.concatenate(curves) if curves else np.zeros((0, 3)),
+                      np.array(ends) if ends else np.zeros((0, 3)), np.array(end_modes, dtype=np.int64))
+
+
+def push_ends(search: PushSearch, q: tuple[float, float, float], k: int, box: MovableBox,
+              exact: ExactObstacles, clearance: float, q_pushed: bool = True,
+              end_filter: PushEndRule | None = None) -> np.ndarray | None:
+    """The farthest placeable box pose of mode ``k``'s push within the step from ``q`` (its last free whole
+    step) that is blocked, measured every PUSH_END_RESOLUTION m of pusher travel; ``q`` itself when nothing
+    beyond it is free and ``q_pushed`` (q is not where the push starts); else None. ``end_filter``: what
+    may stop a push, and where it may end (the relocation planner's: only a fixed obstacle stops it, and it
+    ends a push tolerance short of a box that stays put).
+
+    The lattice's targets lie whole spacings apart, so where a push is stopped (a box slid along a wall
+    until a stub stops it, just far enough to open the doorway beside it; a box nudged a few centimetres)
+    there is often no target at all: pushed as far as it goes is one."""
+    step = search.p.step
+    n = int(math.floor(step / PUSH_END_RESOLUTION + 1e-9))
+    local = (np.arange(1, n + 1) / n)[:, None] * mode_step(search, q, k)[None, :]
+    poses = compose_many(q, local)
+    contact = compose_many_rows(poses, np.broadcast_to(search.table.contact[k], poses.shape))
+    free = search.box_free(poses) & search.robot_free(contact)
+    n_free = len(free) if free.all() else int(np.argmin(free))
+    if n_free < len(free) and end_filter is not None and not end_filter.stops(poses[n_free]):
+        return None        # stopped by something that must not be pushed against (a box that stays put)
+    if q_pushed:           # the last whole step is free: where the push ends when nothing beyond it is
+        poses = np.vstack([np.array(q, dtype=float)[None, :], poses])
+        n_free += 1
+    if n_free == 0:
+        return None
+    ok = placeable(poses[:n_free], box, exact, clearance)
+    if end_filter is not None and ok.any():
+        ok[ok] = end_filter.may_end(poses[:n_free][ok])
+    return poses[int(np.flatnonzero(ok)[-1])] if ok.any() else None
 
 
 #: Curve steps checked at a time: most pushes are blocked within a metre, and the exact checks are the cost.

@@ -337,6 +337,25 @@ class _Planner:
             out[pose_i[gaps < by.least[box_j]]] = False
         return out
 
+    def stops(self, pose: np.ndarray) -> bool:
+        """Whether a push blocked with the box at ``pose`` is stopped by a fixed obstacle or the map's edge
+        (which it may be pushed up to; not a box that stays put, nor the robot's own contact pose)."""
+        poly = self.box.polygon_at(Pose2(*(float(v) for v in pose))).buffer(
+            self.search.p.exact_box_clearance + 1e-3, join_style="mitre")
+        return bool(self.fixed_hit(poly)) or not self.bounds_poly.contains(poly)
+
+    def may_end(self, poses: np.ndarray) -> np.ndarray:
+        """Per box pose (N, 3): True when it keeps the placement clearance plus the push's goal tolerance from
+        the boxes that stay put: a push executed to within its tolerance of the target must not shove them."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        out = np.ones(len(poses), dtype=bool)
+        if not self._other_polys:
+            return out
+        keep = self.placement_clearance + self.params.push.pos_tol
+        others = shapely.union_all([p for _, p in self._other_polys])
+        corners = rectangle_corners(poses, self.box.size[0] / 2.0, self.box.size[1] / 2.0)
+        return shapely.distance(shapely.polygons(corners), others) >= keep
+
     def fixed_hit(self, region: Polygon) -> tuple[str, ...]:
         return _overlapping(self._fixed_boxes, region)
 
@@ -688,7 +707,8 @@ def _search_targets(pl: _Planner, protect: Polygon | None, exclude_targets: Sequ
     params, world, nav, obstacle_id, cost_bound = pl.params, pl.world, pl.nav, pl.oid, pl.cost_bound
     gen = CandidateGenerator(pl.search, pl.box, pl.robot_pose, pl.approachable, pl.exact, world.bounds,
                              spacing=params.candidate_spacing, yaw_offsets=params.yaw_offsets_deg,
-                             clearance=pl.placement_clearance, protect=protect, cancel=nav.cancel)
+                             clearance=pl.placement_clearance, protect=protect, cancel=nav.cancel,
+                             end_filter=pl)
     rejected: list[RejectedCandidate] = []
     feasible: list[Relocation] = []
     keys: list[tuple[int, ...]] = []     # the feasible ones' lattice indices
@@ -702,14 +722,18 @@ def _search_targets(pl: _Planner, protect: Polygon | None, exclude_targets: Sequ
             break
         if tried >= params.max_evaluations or len(feasible) >= params.max_verified or _bound_reached(feasible, lb):
             break
-        if _near_any(t, exclude_targets, 0.15) or _near_any(t, failed, params.failure_radius):
+        # the failure radius spreads the evaluations over the lattice; where a push ends is no lattice point
+        # (a box pushed as far as it goes), neither hidden by a failed neighbour nor hiding one
+        lattice = not gen.is_push_end(key)
+        if _near_any(t, exclude_targets, 0.15) or (lattice and _near_any(t, failed, params.failure_radius)):
             continue
         check_cancel(nav.cancel, "relocation")
         tried += 1
         out = pl.evaluate(t)
         if isinstance(out, RejectedCandidate):
             rejected.append(out)
-            failed.append(t)
+            if lattice:
+                failed.append(t)
         else:
             feasible.append(out)
             keys.append(key)
