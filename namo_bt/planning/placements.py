@@ -14,10 +14,10 @@ where the approach is the robot's straight-line distance to the nearest pre-cont
 "needs a switch" means the target is off every single-mode push curve of the modes the robot can reach
 first (a centre push moves the box straight along the face normal, an off-centre one along an arc; each
 curve ends where the box or the robot's contact pose would collide), so a straight push that opens the
-way is tried before targets that need the robot to walk round the box. Where a blocked push ends, pushed
-as far as it goes, is a candidate too: the lattice's points lie whole spacings apart, and a box slid along a
-wall until a stub stops it, just far enough to open the doorway beside it, or nudged a few centimetres,
-often has none there. The planner
+way is tried before targets that need the robot to walk round the box. Where a push that keeps the box's
+heading is stopped by a fixed obstacle, the box pushed as far as it goes is a candidate too: the lattice's
+points lie whole spacings apart, and a box slid along a wall until a stub stops it, just far enough to open
+the doorway beside it, or nudged a few centimetres, often has none there. The planner
 evaluates candidates in increasing LB and stops when the next LB cannot beat the best J_man found.
 """
 
@@ -134,8 +134,8 @@ class CandidateGenerator:
     def __init__(self, search: PushSearch, box: MovableBox, robot_pose: Pose2, approachable: np.ndarray,
                  exact: ExactObstacles, bounds: tuple[float, float, float, float], *, spacing: float,
                  yaw_offsets: tuple[float, ...], clearance: float, protect: Polygon | None,
-                 cancel: CancelChecker | None = None, end_filter: PushEndRule | None = None):
-        """``end_filter``: which blocked pushes end where they are stopped (see :func:`push_ends`)."""
+                 cancel: CancelChecker | None = None, end_rule: PushEndRule | None = None):
+        """``end_rule``: which blocked pushes end where they are stopped (see :func:`push_ends`)."""
         self.search = search
         self.cancel = cancel
         self.box = box
@@ -151,7 +151,7 @@ class CandidateGenerator:
         reach = approachable if approachable.any() else np.ones(len(pre), dtype=bool)
         self.approach = float(np.min(np.hypot(pre[reach, 0] - robot_pose.x, pre[reach, 1] - robot_pose.y)))
         pushes = single_mode_curves(search, box.pose, reach, cancel=cancel, exact=exact, box=box,
-                                    clearance=clearance, end_filter=end_filter)
+                                    clearance=clearance, end_rule=end_rule)
         self.curves = np.vstack([pushes.poses, pushes.ends])
         if len(pushes.ends):    # where blocked pushes end: candidates between the lattice's points
             modes = pushes.end_modes
@@ -247,7 +247,7 @@ def mode_step(search: PushSearch, q: tuple[float, float, float], k: int) -> np.n
 def single_mode_curves(search: PushSearch, start: Pose2, modes: np.ndarray, max_steps: int = 80,
                        cancel: CancelChecker | None = None, exact: ExactObstacles | None = None,
                        box: MovableBox | None = None, clearance: float = 0.0,
-                       end_filter: PushEndRule | None = None) -> PushCurves:
+                       end_rule: PushEndRule | None = None) -> PushCurves:
     """The pushes of each mode in ``modes`` (bool mask) from ``start`` (slid along a wall where the
     search's wall hold stops the turn), each cut at its first whole step whose box pose or robot contact
     pose is blocked (the push cannot go on); with ``exact`` and ``box``, also where each blocked push that
@@ -267,22 +267,27 @@ def single_mode_curves(search: PushSearch, start: Pose2, modes: np.ndarray, max_
         curves.append(poses[:n])
         if n < max_steps and exact is not None and box is not None:
             end = push_ends(search, start.as_tuple() if n == 0 else curve[n - 1], k, box, exact, clearance, n > 0,
-                            end_filter)
+                            end_rule)
             # only a push that keeps the box's heading ends between lattice points of its own line (the
             # lattice is aligned with the box); an arc's end is a target of another kind
-            if end is not None and abs(end[2] - start.yaw) < 1e-9 and np.allclose(poses[:n, 2], start.yaw, atol=1e-9):
+            if end is not None and _keeps_heading(np.vstack([poses[:n], end[None, :]]), start.yaw):
                 ends.append(end)
                 end_modes.append(k)
     return PushCurves(np.concatenate(curves) if curves else np.zeros((0, 3)),
                       np.array(ends) if ends else np.zeros((0, 3)), np.array(end_modes, dtype=np.int64))
 
 
+def _keeps_heading(poses: np.ndarray, yaw: float) -> bool:
+    """Whether every pose (N, 3) has heading ``yaw`` (to 1e-9 rad, across the wrap at +-pi)."""
+    return bool(np.all(np.abs((poses[:, 2] - yaw + math.pi) % (2.0 * math.pi) - math.pi) < 1e-9))
+
+
 def push_ends(search: PushSearch, q: tuple[float, float, float], k: int, box: MovableBox,
               exact: ExactObstacles, clearance: float, q_pushed: bool = True,
-              end_filter: PushEndRule | None = None) -> np.ndarray | None:
+              end_rule: PushEndRule | None = None) -> np.ndarray | None:
     """The farthest placeable box pose of mode ``k``'s push within the step from ``q`` (its last free whole
     step) that is blocked, measured every PUSH_END_RESOLUTION m of pusher travel; ``q`` itself when nothing
-    beyond it is free and ``q_pushed`` (q is not where the push starts); else None. ``end_filter``: what
+    beyond it is free and ``q_pushed`` (q is not where the push starts); else None. ``end_rule``: what
     may stop a push, and where it may end (the relocation planner's: only a fixed obstacle stops it, and it
     ends a push tolerance short of a box that stays put).
 
@@ -296,7 +301,7 @@ def push_ends(search: PushSearch, q: tuple[float, float, float], k: int, box: Mo
     contact = compose_many_rows(poses, np.broadcast_to(search.table.contact[k], poses.shape))
     free = search.box_free(poses) & search.robot_free(contact)
     n_free = len(free) if free.all() else int(np.argmin(free))
-    if n_free < len(free) and end_filter is not None and not end_filter.stops(poses[n_free]):
+    if n_free < len(free) and end_rule is not None and not end_rule.stops(poses[n_free]):
         return None        # stopped by something that must not be pushed against (a box that stays put)
     if q_pushed:           # the last whole step is free: where the push ends when nothing beyond it is
         poses = np.vstack([np.array(q, dtype=float)[None, :], poses])
@@ -304,8 +309,8 @@ def push_ends(search: PushSearch, q: tuple[float, float, float], k: int, box: Mo
     if n_free == 0:
         return None
     ok = placeable(poses[:n_free], box, exact, clearance)
-    if end_filter is not None and ok.any():
-        ok[ok] = end_filter.may_end(poses[:n_free][ok])
+    if end_rule is not None and ok.any():
+        ok[ok] = end_rule.may_end(poses[:n_free][ok])
     return poses[int(np.flatnonzero(ok)[-1])] if ok.any() else None
 
 

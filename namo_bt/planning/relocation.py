@@ -708,7 +708,7 @@ def _search_targets(pl: _Planner, protect: Polygon | None, exclude_targets: Sequ
     gen = CandidateGenerator(pl.search, pl.box, pl.robot_pose, pl.approachable, pl.exact, world.bounds,
                              spacing=params.candidate_spacing, yaw_offsets=params.yaw_offsets_deg,
                              clearance=pl.placement_clearance, protect=protect, cancel=nav.cancel,
-                             end_filter=pl)
+                             end_rule=pl)
     rejected: list[RejectedCandidate] = []
     feasible: list[Relocation] = []
     keys: list[tuple[int, ...]] = []     # the feasible ones' lattice indices
