@@ -9,10 +9,13 @@ the footprint within a second or two; Hybrid A* is the planner for such queries,
 footprint centre must have clearance of at least half the short side along the way) proves ``no_path``.
 
 Motions are what a tracked (differential) base drives (``drivable``, the default): between two states
-whose joining line stays within SHALLOW of the heading at both ends, the robot drives it as a gentle
-curve (a lane change, which the path follower tracks); between any other two, it turns on the spot to the
-line (facing along it, or away from it when it backs up, whichever turns less), drives straight, and turns
-on the spot to the second state's heading. OMPL's own SE(2) interpolation slides x, y and yaw together
+whose joining line stays within SHALLOW of the heading at both ends, the robot drives a gentle curve, the
+biarc of :mod:`~namo_bt.planning.biarc` (a bend, or the S of a lane change), with its heading along the
+curve; between any other two, it turns on the spot to the line (facing along it, or away from it when it
+backs up, whichever turns less), drives straight, and turns on the spot to the second state's heading.
+The curve is what is collision-checked: before, the heading was interpolated along the straight line, and
+the base, which cannot slide sideways, drove another curve and arrived with another heading (12 degrees
+off, facing a wall it then could not turn beside: against_wall-23001's approach). OMPL's own SE(2) interpolation slides x, y and yaw together
 (2 m sideways while turning 117 degrees, say), which a tracked base cannot follow; ``drivable=False``
 keeps it (a cross-check of feasibility only).
 """
@@ -25,6 +28,7 @@ import time
 import numpy as np
 
 from namo_bt.geometry import Pose2, wrap_angle
+from namo_bt.planning.biarc import biarc_poses
 from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.grid import MAX_ROT_STEP, OccupancyGrid, centre_connected, densify_poses
 
@@ -56,19 +60,23 @@ def _shallow(a: Pose2, b: Pose2, direction: float) -> bool:
                for t in (a.yaw, b.yaw))
 
 
-def drivable_poses(path: list[Pose2]) -> list[Pose2]:
-    """``path`` with each motion between two poses made drivable by a tracked base: kept when it is shallow
-    (see SHALLOW), else a turn on the spot, a straight drive (forward or backward, whichever needs less
-    turning) and a turn on the spot (the corner poses inserted)."""
+def drivable_poses(path: list[Pose2], step: float = 0.05) -> list[Pose2]:
+    """``path`` with each motion between two poses made drivable by a tracked base: a shallow one (see
+    SHALLOW) as the biarc between them, sampled every ``step`` m, else a turn on the spot, a straight drive
+    (forward or backward, whichever needs less turning) and a turn on the spot (the corner poses inserted)."""
     out = [path[0]]
     for a, b in zip(path[:-1], path[1:], strict=True):
         if math.hypot(b.x - a.x, b.y - a.y) > 1e-9:
             ahead = math.atan2(b.y - a.y, b.x - a.x)
-            if not _shallow(a, b, ahead):
-                behind = wrap_angle(ahead + math.pi)
-                cost = {h: abs(wrap_angle(h - a.yaw)) + abs(wrap_angle(b.yaw - h)) for h in (ahead, behind)}
-                heading = min(cost, key=cost.get)
-                out += [Pose2(a.x, a.y, heading), Pose2(b.x, b.y, heading)]
+            shallow = _shallow(a, b, ahead)
+            curve = biarc_poses(a, b, step, backward=math.cos(ahead - a.yaw) < 0.0) if shallow else None
+            if curve is not None:
+                out += curve
+                continue
+            behind = wrap_angle(ahead + math.pi)
+            cost = {h: abs(wrap_angle(h - a.yaw)) + abs(wrap_angle(b.yaw - h)) for h in (ahead, behind)}
+            heading = min(cost, key=cost.get)
+            out += [Pose2(a.x, a.y, heading), Pose2(b.x, b.y, heading)]
         out.append(b)
     return out
 
@@ -81,7 +89,7 @@ def _make_motion_validator(ob, si, grid: OccupancyGrid, footprint, margin, step:
         def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL's name)
             checks[0] += 1
             way = [Pose2(s1.getX(), s1.getY(), s1.getYaw()), Pose2(s2.getX(), s2.getY(), s2.getYaw())]
-            dense = densify_poses(drivable_poses(way) if drivable else way, step, rot)
+            dense = densify_poses(drivable_poses(way, step) if drivable else way, step, rot)
             return grid.all_free(dense, footprint, margin)
 
     return GridMotionValidator(si)
@@ -169,7 +177,7 @@ def plan_ompl(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint: tuple[f
     # the simplifier may split a motion at an interpolated state, whose drivable pieces were never checked:
     # the simplified path is taken only when all of it passes the grid test, else the one the planner built
     for states in (_poses_of(path, start, goal, starts, goals), raw):
-        dense = densify_poses(drivable_poses(states) if drivable else states, step, rot)
+        dense = densify_poses(drivable_poses(states, step) if drivable else states, step, rot)
         if grid.all_free(dense, footprint, margin):
             return "ok", dense, ""
     return "no_path", np.zeros((0, 3)), "OMPL returned a path that fails the grid check"
