@@ -15,9 +15,9 @@ curve; between any other two, it turns on the spot to the line (facing along it,
 backs up, whichever turns less), drives straight, and turns on the spot to the second state's heading.
 The curve is what is collision-checked: before, the heading was interpolated along the straight line, and
 the base, which cannot slide sideways, drove another curve and arrived with another heading (12 degrees
-off, facing a wall it then could not turn beside: against_wall-23001's approach). OMPL's own SE(2) interpolation slides x, y and yaw together
-(2 m sideways while turning 117 degrees, say), which a tracked base cannot follow; ``drivable=False``
-keeps it (a cross-check of feasibility only).
+off, facing a wall it then could not turn beside: against_wall-23001's approach). OMPL's own SE(2)
+interpolation slides x, y and yaw together (2 m sideways while turning 117 degrees, say), which a tracked
+base cannot follow; ``drivable=False`` keeps it (a cross-check of feasibility only).
 """
 
 from __future__ import annotations
@@ -68,8 +68,8 @@ def drivable_poses(path: list[Pose2], step: float = 0.05) -> list[Pose2]:
     for a, b in zip(path[:-1], path[1:], strict=True):
         if math.hypot(b.x - a.x, b.y - a.y) > 1e-9:
             ahead = math.atan2(b.y - a.y, b.x - a.x)
-            shallow = _shallow(a, b, ahead)
-            curve = biarc_poses(a, b, step, backward=math.cos(ahead - a.yaw) < 0.0) if shallow else None
+            curve = (biarc_poses(a, b, step, backward=math.cos(ahead - a.yaw) < 0.0)
+                     if _shallow(a, b, ahead) else None)
             if curve is not None:
                 out += curve
                 continue
