@@ -194,9 +194,10 @@ class _Bystanders:
                    np.array([b for _, _, b in boxes], dtype=float).reshape(-1, 4), np.array(keep, dtype=float),
                    np.array([k - touch_for(k) for k in keep], dtype=float))
 
-    def near(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """(N, B) bool: boxes whose bounds come within their clearance of the bounds (lo, hi), each (N, 2)."""
-        b, k = self.bounds, self.keep
+    def near(self, lo: np.ndarray, hi: np.ndarray, pad: float | None = None) -> np.ndarray:
+        """(N, B) bool: boxes whose bounds come within their clearance (or ``pad``) of the bounds (lo, hi),
+        each (N, 2)."""
+        b, k = self.bounds, (self.keep if pad is None else pad)
         return ~((b[None, :, 0] >= hi[:, None, 0] + k) | (b[None, :, 2] <= lo[:, None, 0] - k)
                  | (b[None, :, 1] >= hi[:, None, 1] + k) | (b[None, :, 3] <= lo[:, None, 1] - k))
 
@@ -327,15 +328,22 @@ class _Planner:
         poses, and a large room has hundreds of boxes)."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         out = np.ones(len(poses), dtype=bool)
-        by = self._bystander_table()
-        if not len(by.ids):
-            return out
-        corners = rectangle_corners(poses, self.box.size[0] / 2.0, self.box.size[1] / 2.0)
-        pose_i, box_j = np.nonzero(by.near(corners.min(axis=1), corners.max(axis=1)))
-        if len(pose_i):
-            gaps = shapely.distance(shapely.polygons(corners[pose_i]), by.polygons[box_j])
-            out[pose_i[gaps < by.least[box_j]]] = False
+        pose_i, box_j, gaps = self._bystander_gaps(poses)
+        out[pose_i[gaps < self._bystander_table().least[box_j]]] = False
         return out
+
+    def _bystander_gaps(self, poses: np.ndarray, pad: float | None = None
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(pose index, bystander index, gap) for each box pose (N, 3) and box that stays put whose bounds
+        come within its clearance (or ``pad``) of the pose's: the pairs whose gap can matter."""
+        by = self._bystander_table()
+        if not len(by.ids) or not len(poses):
+            empty = np.zeros(0, dtype=np.int64)
+            return empty, empty, np.zeros(0)
+        corners = rectangle_corners(poses, self.box.size[0] / 2.0, self.box.size[1] / 2.0)
+        pose_i, box_j = np.nonzero(by.near(corners.min(axis=1), corners.max(axis=1), pad))
+        gaps = shapely.distance(shapely.polygons(corners[pose_i]), by.polygons[box_j]) if len(pose_i) else np.zeros(0)
+        return pose_i, box_j, gaps
 
     def stops(self, pose: np.ndarray) -> bool:
         """Whether a push blocked with the box at ``pose`` is stopped by a fixed obstacle or the map's edge
@@ -349,12 +357,10 @@ class _Planner:
         the boxes that stay put: a push executed to within its tolerance of the target must not shove them."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         out = np.ones(len(poses), dtype=bool)
-        if not self._other_polys:
-            return out
         keep = self.placement_clearance + self.params.push.pos_tol
-        others = shapely.union_all([p for _, p in self._other_polys])
-        corners = rectangle_corners(poses, self.box.size[0] / 2.0, self.box.size[1] / 2.0)
-        return shapely.distance(shapely.polygons(corners), others) >= keep
+        pose_i, _, gaps = self._bystander_gaps(poses, keep)
+        out[pose_i[gaps < keep]] = False
+        return out
 
     def fixed_hit(self, region: Polygon) -> tuple[str, ...]:
         return _overlapping(self._fixed_boxes, region)
