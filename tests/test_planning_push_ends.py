@@ -11,14 +11,18 @@ triangle_2 must be nudged 11 cm).
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import random
 from pathlib import Path
 
 import numpy as np
 import shapely
 
-from namo_bt.geometry import footprint_polygon
+from namo_bt.geometry import Pose2, footprint_polygon
+from namo_bt.planning.exact import touch_for
 from namo_bt.planning.namo import plan_namo
-from namo_bt.planning.placements import PUSH_END_RESOLUTION, single_mode_curves
+from namo_bt.planning.placements import single_mode_curves
 from namo_bt.planning.relocation import NavContext, RelocationParams, _Planner
 from namo_bt.scene import load_scene
 
@@ -38,7 +42,8 @@ def test_the_end_of_a_push_stopped_by_a_jamb_is_where_the_box_keeps_the_placemen
     assert len(east) == 1, curves.ends
     x, y, yaw = east[0]
     most = JAMB - pl.placement_clearance - BOX_EAST          # 13 cm of travel keeps the clearance
-    assert most - PUSH_END_RESOLUTION - 1e-6 <= x - box.x <= most + 1e-6
+    # ... up to the 2 mm a kept clearance may miss (touch_for), found to a fraction of a millimetre
+    assert most - 1e-3 <= x - box.x <= most + touch_for(pl.placement_clearance) + 1e-6
     assert abs(y - box.y) < 1e-9 and abs(yaw) < 1e-9      # a centre push: straight along the face normal
     # no lattice candidate lies on that push: the lattice's nearest point east is 0.25 m away
     assert most < params.candidate_spacing
@@ -61,3 +66,29 @@ def test_a_box_that_can_only_be_nudged_is_nudged_and_the_route_passes_beside_it(
     crossing = [p for p in sel.route if abs(p.y - 2.0) < 0.3]
     assert crossing and all(p.x < rel.target.x for p in crossing)
     assert np.isfinite(sel.J_total)
+
+
+def _jittered(scene, seed: int):
+    """The scene with the box and the robot's start moved by up to 0.5 mm and 0.05 deg."""
+    rng = random.Random(seed)
+
+    def jitter(p: Pose2) -> Pose2:
+        return Pose2(p.x + rng.uniform(-5e-4, 5e-4), p.y + rng.uniform(-5e-4, 5e-4),
+                     p.yaw + math.radians(rng.uniform(-0.05, 0.05)))
+
+    movable = tuple(dataclasses.replace(m, pose=jitter(m.pose)) for m in scene.movable)
+    return dataclasses.replace(scene, movable=movable, robot=dataclasses.replace(scene.robot,
+                                                                                start=jitter(scene.robot.start)))
+
+
+def test_the_end_of_a_push_and_the_push_to_it_move_with_the_scene_by_a_fraction_of_a_millimetre():
+    """Sampled every centimetre from the box, the end (and a partial last step, cut at twentieths of a
+    step) jumped by a whole centimetre when the box moved by a tenth of a millimetre: the plan then
+    changed under sub-millimetre noise (nudge-7000-set scene nudge-7001: 6 of 20 perturbed plans)."""
+    scene = load_scene(SCENE)
+    ref = plan_namo(scene, pusher="body").selected_hypothesis.relocations[0]
+    for seed in range(6):
+        moved = _jittered(scene, seed)
+        rel = plan_namo(moved, pusher="body").selected_hypothesis.relocations[0]
+        shift = moved.movable_by_id("gap_box").pose.distance_to(scene.movable_by_id("gap_box").pose)
+        assert rel.target.distance_to(ref.target) <= shift + 1e-3, (seed, rel.target, ref.target)

@@ -221,7 +221,7 @@ class PushEndRule(Protocol):
         """(N,) bool: the box poses (N, 3) where a push may end."""
 
 
-#: Resolution (m) of pusher travel at which the end of a blocked push is found (see :func:`push_ends`).
+#: Resolution (m) of pusher travel at which the end of a blocked push is first sampled (see :func:`push_ends`).
 PUSH_END_RESOLUTION = 0.01
 
 
@@ -286,32 +286,58 @@ def push_ends(search: PushSearch, q: tuple[float, float, float], k: int, box: Mo
               exact: ExactObstacles, clearance: float, q_pushed: bool = True,
               end_rule: PushEndRule | None = None) -> np.ndarray | None:
     """The farthest placeable box pose of mode ``k``'s push within the step from ``q`` (its last free whole
-    step) that is blocked, measured every PUSH_END_RESOLUTION m of pusher travel; ``q`` itself when nothing
-    beyond it is free and ``q_pushed`` (q is not where the push starts); else None. ``end_rule``: what
-    may stop a push, and where it may end (the relocation planner's: only a fixed obstacle stops it, and it
-    ends a push tolerance short of a box that stays put).
+    step) that is blocked, or ``q`` itself when nothing beyond it is and ``q_pushed`` (q is not where the
+    push starts), or None. ``end_rule``: what may stop a push, and where it may end (the relocation
+    planner's: only a fixed obstacle stops it, and it ends a push tolerance short of a box that stays put).
 
     The lattice's targets lie whole spacings apart, so where a push is stopped (a box slid along a wall
     until a stub stops it, just far enough to open the doorway beside it; a box nudged a few centimetres)
-    there is often no target at all: pushed as far as it goes is one."""
-    step = search.p.step
-    n = int(math.floor(step / PUSH_END_RESOLUTION + 1e-9))
-    local = (np.arange(1, n + 1) / n)[:, None] * mode_step(search, q, k)[None, :]
-    poses = compose_many(q, local)
-    contact = compose_many_rows(poses, np.broadcast_to(search.table.contact[k], poses.shape))
-    free = search.box_free(poses) & search.robot_free(contact)
-    n_free = len(free) if free.all() else int(np.argmin(free))
+    there is often no target at all: pushed as far as it goes is one. The step is sampled every
+    PUSH_END_RESOLUTION m of pusher travel, and the last good sample is refined by bisection towards the
+    first bad one (END_BISECTIONS halvings), so that the end moves with the scene by no more than a
+    fraction of a millimetre more than the scene moves: a sample grid anchored at the box would shift it
+    by a whole sample when the scene moves by a tenth of a millimetre."""
+    motion = mode_step(search, q, k)
+    n = int(math.floor(search.p.step / PUSH_END_RESOLUTION + 1e-9))
+    fractions = np.arange(0, n + 1) / n
+    poses = compose_many(q, fractions[:, None] * motion[None, :])
+    free = _step_free(search, k, poses)
+    free[0] = q_pushed
+    n_free = len(free) if free.all() else int(np.argmin(free[1:])) + 1
     if n_free < len(free) and end_rule is not None and not end_rule.stops(poses[n_free]):
         return None        # stopped by something that must not be pushed against (a box that stays put)
-    if q_pushed:           # the last whole step is free: where the push ends when nothing beyond it is
-        poses = np.vstack([np.array(q, dtype=float)[None, :], poses])
-        n_free += 1
-    if n_free == 0:
+    good = _placeable_end(poses[:n_free], box, exact, clearance, end_rule) & free[:n_free]
+    if not good.any():
         return None
-    ok = placeable(poses[:n_free], box, exact, clearance)
+    last = int(np.flatnonzero(good)[-1])
+    if last + 1 >= len(fractions):
+        return poses[last]
+    lo, hi = fractions[last], fractions[last + 1]
+    for _ in range(END_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        pose = compose_many(q, (mid * motion)[None, :])
+        ok = _step_free(search, k, pose)[0] and _placeable_end(pose, box, exact, clearance, end_rule)[0]
+        lo, hi = (mid, hi) if ok else (lo, mid)
+    return poses[last] if lo == fractions[last] else compose_many(q, (lo * motion)[None, :])[0]
+
+
+#: Halvings of the last sample interval that place the end of a push (1 cm / 2^5: 0.3 mm).
+END_BISECTIONS = 5
+
+
+def _step_free(search: PushSearch, k: int, poses: np.ndarray) -> np.ndarray:
+    """(N,) bool: the box poses (N, 3) and mode ``k``'s robot contact poses at them are free."""
+    contact = compose_many_rows(poses, np.broadcast_to(search.table.contact[k], poses.shape))
+    return search.box_free(poses) & search.robot_free(contact)
+
+
+def _placeable_end(poses: np.ndarray, box: MovableBox, exact: ExactObstacles, clearance: float,
+                   end_rule: PushEndRule | None) -> np.ndarray:
+    """(N,) bool: a push may end on these box poses (placeable, and the end rule's :meth:`may_end`)."""
+    ok = placeable(poses, box, exact, clearance)
     if end_rule is not None and ok.any():
-        ok[ok] = end_rule.may_end(poses[:n_free][ok])
-    return poses[int(np.flatnonzero(ok)[-1])] if ok.any() else None
+        ok[ok] = end_rule.may_end(poses[ok])
+    return ok
 
 
 #: Curve steps checked at a time: most pushes are blocked within a metre, and the exact checks are the cost.

@@ -599,13 +599,20 @@ class PushSearch:
                       p: PushSearchParams, held: np.ndarray | None = None
                       ) -> tuple[int, tuple[float, float, float]] | None:
         """A shorter last step that ends within tolerance of ``goal`` (current mode, or a first mode), the
-        one ending closest; its box and contact poses are checked like a whole step (``held``: the modes
-        that slide along a wall at q). None if there is none."""
+        one ending closest (the table's fractions of a step, and per mode the fraction that ends nearest the
+        goal); its box and contact poses are checked like a whole step (``held``: the modes that slide along
+        a wall at q). None if there is none."""
         tab = self.table
         cand = [m_prev] if m_prev >= 0 else [int(m) for m in np.flatnonzero(start_ok)]
-        fr = tab.fractions
         motion = tab.motion if held is None else np.where(held[:, None], self.slides.motion, tab.motion)
-        local = (fr[None, :, None] * motion[cand][:, None, :]).reshape(-1, 3)
+        # the table's fractions, and per mode the one whose straight displacement ends nearest the goal (a
+        # target where a push is stopped lies between the table's fractions, at the limit of the free ones)
+        fr = np.broadcast_to(np.append(tab.fractions, 0.0), (len(cand), len(tab.fractions) + 1)).copy()
+        whole = compose_many(q, motion[cand])
+        dx, dy = whole[:, 0] - q[0], whole[:, 1] - q[1]
+        reach = dx * dx + dy * dy
+        fr[:, -1] = np.clip(((goal.x - q[0]) * dx + (goal.y - q[1]) * dy) / np.maximum(reach, 1e-12), 0.0, 1.0)
+        local = (fr[:, :, None] * motion[cand][:, None, :]).reshape(-1, 3)
         poses = compose_many(q, local)
         err = np.hypot(poses[:, 0] - goal.x, poses[:, 1] - goal.y)
         yaw_err = np.abs(np.mod(poses[:, 2] - goal.yaw + math.pi, 2.0 * math.pi) - math.pi)
@@ -614,7 +621,7 @@ class PushSearch:
             return None
         order = within[np.argsort(err[within], kind="stable")]
         for k in order[:3].tolist():
-            mi = cand[k // len(fr)]
+            mi = cand[k // fr.shape[1]]
             qn = poses[k]
             if self.box_free(qn[None, :])[0] and self.robot_free(
                     compose_many(tuple(qn), tab.contact[mi][None, :]))[0]:
