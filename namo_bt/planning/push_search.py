@@ -611,7 +611,9 @@ class PushSearch:
         whole = compose_many(q, motion[cand])
         dx, dy = whole[:, 0] - q[0], whole[:, 1] - q[1]
         reach = dx * dx + dy * dy
-        fr[:, -1] = np.clip(((goal.x - q[0]) * dx + (goal.y - q[1]) * dy) / np.maximum(reach, 1e-12), 0.0, 1.0)
+        # (never shorter than the table's shortest fraction: no step of zero length)
+        fr[:, -1] = np.clip(((goal.x - q[0]) * dx + (goal.y - q[1]) * dy) / np.maximum(reach, 1e-12),
+                            tab.fractions[0], 1.0)
         local = (fr[:, :, None] * motion[cand][:, None, :]).reshape(-1, 3)
         poses = compose_many(q, local)
         err = np.hypot(poses[:, 0] - goal.x, poses[:, 1] - goal.y)
