@@ -152,3 +152,18 @@ def test_the_nudge_family_stub_stops_the_box_soon_after_the_push_that_opens_the_
         longer = g.witness.with_distance(0, push.distance + 0.1)
         check = gs.check_witness(g.scene, longer)
         assert not check.ok and check.reason == "box sweep hits an obstacle", (g.name, check)
+
+
+def test_a_smaller_robot_replaces_the_default_one_and_a_larger_one_is_refused(tmp_path: Path) -> None:
+    g = generated("doorway_tight", 0)
+    small = gs.with_robot(g.scene, (0.7, 0.5))
+    assert small["robot"]["footprint"] == [0.7, 0.5]
+    assert small["name"] == f"{g.scene['name']}-robot0.7x0.5"
+    assert small["robot"]["start"] == g.scene["robot"]["start"]
+    assert g.scene["robot"]["footprint"] == list(gs.FOOTPRINT)        # the generated scene is not changed
+    load_scene(gs.write_scene(small, tmp_path))
+    with pytest.raises(ValueError, match="no larger than 0.9 x 0.6"):
+        gs.with_robot(g.scene, (1.0, 0.6))
+    with pytest.raises(ValueError):
+        gs.with_robot(g.scene, (0.9, 0.0))
+    assert gs.parse_footprint("0.7,0.5") == (0.7, 0.5)

@@ -14,6 +14,10 @@ failure taxonomy (stage, node, normalised reason), plan time median / p95, detou
 ``large_room`` scale curve (10, 50, 100, 200 scattered boxes in 30 x 30 m).
 
     .venv/bin/python tools/bench_generalization.py --per-family 2 [--run] [--physics faithful] [--jobs 2]
+
+``--robot L,W`` plans and runs every scene with a robot of that footprint instead of the default 0.9 x 0.6
+(no larger: the scenes stay solvable by construction, see ``gen_scenes.with_robot``), for robots that are
+not ours; a base shorter than 0.62 m cannot carry the arm, so add ``--plan-arg=--pusher=body`` for one.
 """
 
 from __future__ import annotations
@@ -313,18 +317,23 @@ def detour_extra(description: str) -> float | None:
     return float(m.group(1)) if m else None
 
 
-def make_scene(out: Path, family: str, seed: int, params: dict[str, Any]) -> SceneResult:
-    """Generate one scene, write it under out/scenes and describe it."""
+def make_scene(out: Path, family: str, seed: int, params: dict[str, Any],
+               robot: tuple[float, float] | None = None) -> SceneResult:
+    """Generate one scene (with ``robot``'s footprint instead of the default, :func:`gen_scenes.with_robot`),
+    write it under out/scenes and describe it."""
     g = gen_scenes.generate_detailed(family, seed, validate=False, **params)
-    path = gen_scenes.write_scene(g.scene, out / "scenes")
-    return SceneResult(g.name, family, seed, params, str(path), len(g.scene["movable"]),
-                       [p.box for p in g.witness.pushes], g.blocked, detour_extra(g.scene["description"]))
+    scene = g.scene if robot is None else gen_scenes.with_robot(g.scene, robot)
+    path = gen_scenes.write_scene(scene, out / "scenes")
+    return SceneResult(scene["name"], family, seed, params, str(path), len(scene["movable"]),
+                       [p.box for p in g.witness.pushes], g.blocked, detour_extra(scene["description"]))
 
 
-def make_scenes(out: Path, families: list[str], per_family: int, seed: int, scale: bool) -> list[SceneResult]:
-    scenes = [make_scene(out, f, seed + i, {}) for f in families for i in range(per_family)]
+def make_scenes(out: Path, families: list[str], per_family: int, seed: int, scale: bool,
+                robot: tuple[float, float] | None = None) -> list[SceneResult]:
+    scenes = [make_scene(out, f, seed + i, {}, robot) for f in families for i in range(per_family)]
     if scale:
-        scenes += [make_scene(out, "large_room", seed, {"n_boxes": n, "size": SCALE_SIZE}) for n in SCALE_COUNTS]
+        scenes += [make_scene(out, "large_room", seed, {"n_boxes": n, "size": SCALE_SIZE}, robot)
+                   for n in SCALE_COUNTS]
     return scenes
 
 
@@ -493,7 +502,8 @@ def summary_markdown(scenes: list[SceneResult], args: argparse.Namespace) -> str
     parts = [
         "# Generalisation benchmark",
         f"`{' '.join(sys.argv)}` — {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} CPUs, load average "
-        f"{load:.1f} at the end, jobs {args.jobs}, physics {args.physics}, seeds {args.seed}..{args.seed + args.per_family - 1}",
+        f"{load:.1f} at the end, jobs {args.jobs}, physics {args.physics}, seeds {args.seed}..{args.seed + args.per_family - 1}"
+        + ("" if args.robot is None else f", robot {args.robot[0]:g} x {args.robot[1]:g} m"),
         "## Success per family", md_table(head, family_rows(main, with_run)),
         "## Targets (issue 16)", "\n".join(targets_text(main, scale, with_run)),
         "## Failure taxonomy", md_table(["stage", "node", "reason (normalised)", "count", "scenes"], taxonomy_rows(main))
@@ -534,6 +544,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--plan-arg", action="append", default=[], metavar="ARG",
                     help="extra argument for `namo-bt plan`/`run` (repeatable), e.g. --plan-arg=--pusher=body")
     ap.add_argument("--config", metavar="FILE", help="tunables file passed to `namo-bt plan`/`run` (--config)")
+    ap.add_argument("--robot", type=gen_scenes.parse_footprint, metavar="L,W",
+                    help="plan and run with this robot footprint (m) instead of the default 0.9 x 0.6; no larger "
+                         "than it (the scenes stay solvable by construction)")
     return ap.parse_args(argv)
 
 
@@ -543,7 +556,10 @@ def main(argv: list[str] | None = None) -> int:
     for sub in ("scenes", "plans", "runs"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     families = gen_scenes.parse_families(args.families)
-    scenes = make_scenes(out, families, args.per_family, args.seed, not args.no_scale)
+    try:
+        scenes = make_scenes(out, families, args.per_family, args.seed, not args.no_scale, args.robot)
+    except ValueError as exc:
+        raise SystemExit(f"bench_generalization: {exc}") from None
     print(f"{len(scenes)} scenes in {out / 'scenes'}; planning" + (" and running" if args.run else ""), flush=True)
     opt = Options(out, args.timeout, args.run, args.run_all, args.physics, list(args.plan_arg) + config_args(args.config))
     results = run_all(scenes, opt, args.jobs)

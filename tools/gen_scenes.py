@@ -1130,6 +1130,33 @@ def summary_line(g: Generated) -> str:
             + ("  (+ detour)" if g.witness.also_without_push else ""))
 
 
+def with_robot(scene: dict[str, Any], footprint: tuple[float, float]) -> dict[str, Any]:
+    """``scene`` with a robot of ``footprint`` (length, width) instead of the default one, and the size in
+    its name (``-robot0.7x0.5``): scenes for users' robots that are not ours.
+
+    The witness still holds for any robot no longer and no wider than :data:`FOOTPRINT`, by containment:
+    its turning discs, lanes and push poses are those of the larger robot, and the smaller robot's
+    footprint grown by the same margin lies inside the larger one's at every pose of the witness (its arm
+    stands the same 0.17 m ahead of its shorter base, so its push poses are nearer the box, inside the lane
+    that the witness keeps free from the contact pose back to the turning spot). A larger robot is refused
+    (ValueError): nothing guarantees that it fits."""
+    length, width = (float(v) for v in footprint)
+    if not (0.0 < length <= FOOTPRINT[0] and 0.0 < width <= FOOTPRINT[1]):
+        raise ValueError(f"robot footprint {length:g} x {width:g} m: the generated scenes are solvable by "
+                         f"construction only for robots no larger than {FOOTPRINT[0]:g} x {FOOTPRINT[1]:g} m")
+    robot = dict(scene["robot"], footprint=[length, width])
+    return dict(scene, name=f"{scene['name']}-robot{length:g}x{width:g}", robot=robot)
+
+
+def parse_footprint(text: str) -> tuple[float, float]:
+    """``L,W`` (metres) -> (L, W) for the ``--robot`` options."""
+    try:
+        length, width = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LENGTH,WIDTH in metres, e.g. 0.7,0.5 (got {text!r})") from None
+    return length, width
+
+
 def write_scene(scene: dict[str, Any], out_dir: Path) -> Path:
     path = out_dir / f"{scene['name']}.yaml"
     path.write_text(yaml.safe_dump(scene, sort_keys=False, width=110, default_flow_style=None), encoding="utf-8")
@@ -1153,13 +1180,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--families", help=f"comma-separated subset of: {', '.join(FAMILIES)}")
     ap.add_argument("--per-family", type=int, default=3, help="scenes per family (default 3)")
     ap.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    ap.add_argument("--robot", type=parse_footprint, metavar="L,W",
+                    help=f"robot footprint (m), no larger than the default {FOOTPRINT[0]:g},{FOOTPRINT[1]:g}")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for fam in parse_families(args.families):
         for i in range(args.per_family):
             g = generate_detailed(fam, args.seed + i)
-            write_scene(g.scene, out)
+            try:
+                scene = g.scene if args.robot is None else with_robot(g.scene, args.robot)
+            except ValueError as exc:
+                raise SystemExit(f"gen_scenes: {exc}") from None
+            write_scene(scene, out)
             print(summary_line(g), flush=True)
     return 0
 
