@@ -150,8 +150,10 @@ def test_client_started_before_the_backend_connects_when_it_comes_up():
             assert c.step(Command(0.1, 0.1), 3).tracks_cmd == (0.1, 0.1)
 
 
-def test_spawned_backend_stops_when_its_parent_dies(tmp_path):
+def test_spawned_backend_stops_when_its_parent_dies_and_removes_the_parents_temporary_files(tmp_path):
     pidfile = tmp_path / "pid"
+    temp = tmp_path / "temp"            # the killed parent's temporary directory
+    temp.mkdir()
     script = (
         "import os, signal\n"
         "from namo_bt.sim import demo_scenes\n"
@@ -160,19 +162,22 @@ def test_spawned_backend_stops_when_its_parent_dies(tmp_path):
         f"open({str(pidfile)!r}, 'w').write(str(b.pid))\n"
         "os.kill(os.getpid(), signal.SIGKILL)\n"
     )
-    subprocess.run([sys.executable, "-c", script], timeout=90)
+    subprocess.run([sys.executable, "-c", script], timeout=90, env={**os.environ, "TMPDIR": str(temp)})
     child = int(pidfile.read_text())
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline:
         try:
             os.kill(child, 0)
         except ProcessLookupError:
-            return
+            break
         if _is_zombie(child):
-            return
+            break
         time.sleep(0.1)
-    os.kill(child, signal.SIGKILL)
-    raise AssertionError("the orphaned backend kept running")
+    else:
+        os.kill(child, signal.SIGKILL)
+        raise AssertionError("the orphaned backend kept running")
+    left = [f.name for f in temp.iterdir() if not f.name.startswith(("namo_bt_robot_", "namo_bt_tags_"))]
+    assert left == [], f"the orphaned backend left the parent's temporary files: {left}"
 
 
 def _is_zombie(pid: int) -> bool:

@@ -8,6 +8,7 @@ import os
 import signal
 import sys
 import time
+from pathlib import Path
 
 from namo_bt.errors import UserError
 from namo_bt.sim.physics import PHYSICS_PRESETS, physics_preset
@@ -119,17 +120,20 @@ def _watch_parent(server) -> None:
     """If started by ``spawn_backend`` (parent pid in the environment), stop when that parent is gone."""
     import threading
 
-    from namo_bt.transport.spawn import PARENT_PID_ENV
+    from namo_bt.transport.spawn import ORPHAN_REMOVES_ENV, PARENT_PID_ENV
 
     raw = os.environ.get(PARENT_PID_ENV, "")
     if not raw.isdigit():
         return
     parent = int(raw)
+    leftovers = [p for p in os.environ.get(ORPHAN_REMOVES_ENV, "").split(os.pathsep) if p]
 
     def watch() -> None:
         while os.getppid() == parent:
             time.sleep(0.5)
         print(f"namo-bt sim: parent process {parent} is gone; stopping", file=sys.stderr, flush=True)
+        for path in leftovers:          # the parent's temporary files: it cannot remove them any more
+            Path(path).unlink(missing_ok=True)
         server.stop()
 
     threading.Thread(target=watch, name="namo-sim-parent-watch", daemon=True).start()

@@ -2,7 +2,8 @@
 
 Used by tests and by `namo-bt run`. The child is stopped when the context exits or ``stop()`` is called,
 and it stops by itself when its parent process dies (``PARENT_PID_ENV``: the backend polls its parent
-id), so no backend is ever orphaned.
+id), so no backend is ever orphaned; then it also removes the temporary scene file and log it was given
+(``ORPHAN_REMOVES_ENV``), which a parent killed by SIGKILL leaves behind.
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ from namo_bt.transport.client import BackendClient, BackendError
 
 #: Environment variable naming the process id whose death makes `namo-bt sim` exit.
 PARENT_PID_ENV = "NAMO_BT_PARENT_PID"
+#: Environment variable listing (``os.pathsep``-separated) the temporary files that `namo-bt sim` removes
+#: when it stops because that parent died: a parent killed by SIGKILL cannot remove them itself.
+ORPHAN_REMOVES_ENV = "NAMO_BT_ORPHAN_REMOVES"
 
 
 def free_port() -> int:
@@ -125,9 +129,12 @@ def spawn_backend(scene: Any, *, realtime: bool = False, seed: int = 0, robot: s
         fd, log_name = tempfile.mkstemp(prefix="namo_backend_", suffix=".log")
     cmd = [sys.executable, "-m", "namo_bt.cli.main", "sim", scene_arg, "--listen", endpoint, "--robot", robot,
            "--seed", str(seed), *(["--realtime"] if realtime else []), *extra_args]
+    env = {**os.environ, PARENT_PID_ENV: str(os.getpid())}
+    env.pop(ORPHAN_REMOVES_ENV, None)
+    if workdir is None:     # temporary files: removed by stop(), or by the backend if this process is killed
+        env[ORPHAN_REMOVES_ENV] = os.pathsep.join(str(f) for f in (scene_file, log_name) if f is not None)
     with os.fdopen(fd, "w") as log_fh:
-        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log_fh, stderr=subprocess.STDOUT,
-                                env={**os.environ, PARENT_PID_ENV: str(os.getpid())})
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log_fh, stderr=subprocess.STDOUT, env=env)
     backend = BackendProcess(proc, endpoint, robot, Path(log_name), scene_file, keep_files=workdir is not None)
     if not wait:
         return backend
