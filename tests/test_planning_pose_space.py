@@ -12,12 +12,20 @@ import pytest
 from scipy import ndimage
 from shapely import affinity
 from shapely.geometry import box
+from shapely.ops import unary_union
 
 from namo_bt.geometry import Pose2
 from namo_bt.planning.cancel import PlanningCancelled
 from namo_bt.planning.grid import OccupancyGrid
+from namo_bt.planning.hybrid_astar import NO_POSE_PATH, plan_hybrid_astar
 from namo_bt.planning.navigation import plan_path
-from namo_bt.planning.pose_space import HEADING_BINS, _components, pose_space_connected, possibly_free
+from namo_bt.planning.pose_space import (
+    HEADING_BINS,
+    _components,
+    known_disconnected,
+    pose_space_connected,
+    possibly_free,
+)
 
 
 def _reference_components(free: np.ndarray) -> np.ndarray:
@@ -102,6 +110,34 @@ def test_a_slot_ten_centimetres_narrower_than_the_footprint_is_proven_closed(off
     assert not pose_space_connected(grid, a, b, FOOTPRINT, MARGIN)
     res = plan_path(grid, a, b, FOOTPRINT, MARGIN, time_limit=600.0)
     assert res.status == "no_path"
+
+
+def _l_corridor(width: float) -> OccupancyGrid:
+    """Room A (x < 3) and room B (y > 4.5, east of a wall at x = 3 .. 3.2) joined only by an L-shaped corridor
+    of ``width`` (east along y = 1, then north along x = 5): as wide as the footprint with its margin, too
+    tight for it to turn the corner, which the inscribed disc passes and only the pose-space proof closes."""
+    corridor = unary_union([box(3.0, 1.0, 5.0 + width, 1.0 + width), box(5.0, 1.0, 5.0 + width, 4.5)])
+    solid = box(3.0, 0.0, 8.0, 4.5).difference(corridor)
+    return OccupancyGrid.from_polygons((0, 0, 8, 6), list(getattr(solid, "geoms", [solid])) + [box(3.0, 4.5, 3.2, 6.0)],
+                                       0.05)
+
+
+def test_a_second_query_on_a_grid_whose_proof_is_built_is_answered_before_any_search():
+    """The proof is kept with the grid: a later query across the closed corner (another start, another goal)
+    is proven closed before Hybrid A* expands a node (it used to expand its lattice to the budget first,
+    ~0.3 s, as on namosim's willow_garage_multi_shape), with the same answer."""
+    grid = _l_corridor(0.71)
+    first = plan_hybrid_astar(grid, Pose2(1.5, 3.0, 0.0), Pose2(5.5, 5.3, 0.0), FOOTPRINT, MARGIN, 600.0)
+    assert (first.status, first.reason) == ("no_path", NO_POSE_PATH) and first.expansions > 1000
+    a, b = Pose2(1.0, 1.0, 0.5), Pose2(6.5, 5.2, 1.0)
+    assert known_disconnected(grid, a, b, FOOTPRINT, MARGIN)
+    assert not known_disconnected(grid, a, Pose2(1.5, 5.0, 1.0), FOOTPRINT, MARGIN)      # same room
+    second = plan_hybrid_astar(grid, a, b, FOOTPRINT, MARGIN, 600.0)
+    assert (second.status, second.expansions, second.reason) == ("no_path", 0, NO_POSE_PATH)
+    # a grid whose proof was never built shows nothing, and builds nothing
+    fresh = _l_corridor(0.71)
+    assert not known_disconnected(fresh, a, b, FOOTPRINT, MARGIN)
+    assert not any(isinstance(k, tuple) and k[:1] == ("_pose_space_labels",) for k in fresh.cache)
 
 
 def test_a_slot_the_footprint_fits_stays_connected_and_is_driven_through():

@@ -42,7 +42,7 @@ from namo_bt.planning.cancel import CancelChecker, check_cancel
 from namo_bt.planning.geodesic import shortest_distances
 from namo_bt.planning.grid import MAX_ROT_STEP, OccupancyGrid, cell_graph, centre_connected
 from namo_bt.planning.path_smoothing import Linker, tighten
-from namo_bt.planning.pose_space import pose_space_connected
+from namo_bt.planning.pose_space import known_disconnected, pose_space_connected
 from namo_bt.planning.ties import cell_index
 
 #: Lattice heading directions (counter-clockwise from +x), 16 of them.
@@ -617,6 +617,10 @@ def plan_hybrid_astar(grid: OccupancyGrid, start: Pose2, goal: Pose2, footprint:
     if not centre_connected(grid, start, goal, planner.minor):
         return SearchOutcome("no_path", reason="the goal is not reachable: no free corridor wide enough for the "
                                                "footprint connects start and goal")
+    # a proof an earlier query built on this grid answers at once; every pass would end in it (a pass
+    # cannot find what the proof excludes), so only the expansions spent before it are saved
+    if budget is None and known_disconnected(grid, start, goal, footprint, margin):
+        return SearchOutcome("no_path", reason=NO_POSE_PATH)
     try:
         direct = planner.connect(start.x, start.y, start.yaw, goal.x, goal.y, goal.yaw)
         if direct is not None:   # rotate-drive-rotate straight to the goal: no search needed

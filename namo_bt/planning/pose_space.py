@@ -279,12 +279,28 @@ def _touching(first: np.ndarray, second: np.ndarray, size: int) -> tuple[np.ndar
     return r.astype(np.int32), c.astype(np.int32)
 
 
+def _labels_key(footprint: tuple[float, float], margin: float, bins: int) -> tuple:
+    return ("_pose_space_labels", float(footprint[0]), float(footprint[1]), float(margin), bins)
+
+
+def known_disconnected(grid: OccupancyGrid, a: Pose2, b: Pose2, footprint: tuple[float, float],
+                       margin: float) -> bool:
+    """True when an earlier query already built this grid's proof for the footprint and it shows that no
+    motion joins ``a`` and ``b``; False when it shows nothing or was never built (nothing is built here).
+    The proof costs 0.1-0.3 s to build and is kept with the grid, so a later query on the same grid (an
+    approach in the world where the route was just proven closed) gets its answer before any search."""
+    bins = heading_bins(grid)
+    if grid.cache.get(_labels_key(footprint, margin, bins)) is None:
+        return False
+    return not pose_space_connected(grid, a, b, footprint, margin, bins)
+
+
 def pose_space_connected(grid: OccupancyGrid, a: Pose2, b: Pose2, footprint: tuple[float, float],
                          margin: float, bins: int | None = None, cancel: CancelChecker | None = None) -> bool:
     """False only when no collision-free motion can join poses ``a`` and ``b`` (see module docstring);
     ``bins`` defaults to :func:`heading_bins` of the grid."""
     bins = bins or heading_bins(grid)
-    key = ("_pose_space_labels", float(footprint[0]), float(footprint[1]), float(margin), bins)
+    key = _labels_key(footprint, margin, bins)
     found = grid.cache.get(key)
     if found is None:
         free = possibly_free(grid, footprint, margin, bins, cancel)
