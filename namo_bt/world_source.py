@@ -31,6 +31,7 @@ from py_trees.common import Status
 from namo_bt.bt.failure import ErrorCode
 from namo_bt.bt.ports import PortBinding
 from namo_bt.bt.registry import Registry
+from namo_bt.depenetration import separated
 from namo_bt.errors import UserError
 from namo_bt.geometry import Pose2, footprint_polygon, wrap_angle
 from namo_bt.scene import Scene
@@ -50,13 +51,17 @@ def _near(a: Pose2, b: Pose2) -> bool:
 
 def reconcile_with_scene(scene: Scene, robot: Pose2, objects: dict[str, Pose2]) -> dict[str, Any]:
     """The world ``{"robot", "objects"}`` with every pose within sensor tolerance of the scene's replaced
-    by the scene's (the robot's start, each box's initial pose); poses farther away are kept as observed."""
+    by the scene's (the robot's start, each box's initial pose); poses farther away are kept as observed,
+    except that a box observed a few millimetres inside a wall, another box or the map's edge is moved
+    just out of it (:func:`namo_bt.depenetration.separated`). A box at its scene pose stays there, so
+    `plan SCENE` and `run SCENE` plan on the same world."""
     if robot is not None and _near(robot, scene.robot.start):
         robot = scene.robot.start
     initial = {m.id: m.pose for m in scene.movable}
     out = {box_id: initial[box_id] if box_id in initial and _near(pose, initial[box_id]) else pose
            for box_id, pose in objects.items()}
-    return {"robot": robot, "objects": out}
+    at_start = [box_id for box_id, pose in out.items() if pose is initial.get(box_id)]
+    return {"robot": robot, "objects": separated(scene, out, as_given=at_start)}
 
 #: what the plan expects of one box: a pose, or several acceptable poses (e.g. not yet pushed, or done)
 Expected = Pose2 | list[Pose2]
