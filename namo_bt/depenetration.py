@@ -20,7 +20,7 @@ import shapely
 from shapely.affinity import translate
 from shapely.geometry import LineString, Polygon, box
 
-from namo_bt.geometry import Pose2, rectangle_polygon
+from namo_bt.geometry import Pose2
 from namo_bt.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -41,21 +41,20 @@ def separated(scene: Scene, objects: Mapping[str, Pose2], as_given: Iterable[str
     order, each against the others' poses so far; boxes the scene does not know, and those in
     ``as_given``, stay where they are). Called on every observation, so the common case, nothing
     overlapping, is one vectorised query."""
-    sizes = {m.id: m.size for m in scene.movable}
-    ids = [m.id for m in scene.movable if m.id in objects]
-    polys = {i: rectangle_polygon(objects[i].x, objects[i].y, sizes[i][0], sizes[i][1], objects[i].yaw)
-             for i in ids}
+    boxes = {m.id: m for m in scene.movable if m.id in objects}
+    ids = list(boxes)
+    polys = {i: boxes[i].polygon_at(objects[i]) for i in ids}
     fixed = [f.polygon for f in scene.fixed] + _outside(scene.bounds)
     overlapping = _overlapping_ids(ids, polys, fixed) - set(as_given)
     out = dict(objects)
     for box_id in [i for i in ids if i in overlapping]:
         others = [q for i, q in polys.items() if i != box_id]
-        moved = _moved_out(out[box_id], sizes[box_id], fixed + others)
+        moved = _moved_out(out[box_id], polys[box_id], fixed + others)
         if moved is not None and moved != out[box_id]:
             log.info("box %s observed %.1f mm inside an obstacle: moved out to (%.4f, %.4f)", box_id,
                      1000.0 * out[box_id].distance_to(moved), moved.x, moved.y)
             out[box_id] = moved
-            polys[box_id] = rectangle_polygon(moved.x, moved.y, sizes[box_id][0], sizes[box_id][1], moved.yaw)
+            polys[box_id] = boxes[box_id].polygon_at(moved)
     return out
 
 
@@ -82,10 +81,9 @@ def _outside(bounds: tuple[float, float, float, float], thickness: float = 1.0) 
             box(x0 - t, y0, x0, y1), box(x1, y0, x1 + t, y1)]
 
 
-def _moved_out(pose: Pose2, size: tuple[float, ...], obstacles: Iterable[Polygon]) -> Pose2 | None:
-    """The nearest pose out of every obstacle by a translation of at most MAX_DEPENETRATION_M (``pose``
-    itself when nothing overlaps it, None when no such translation exists)."""
-    poly = rectangle_polygon(pose.x, pose.y, size[0], size[1], pose.yaw)
+def _moved_out(pose: Pose2, poly: Polygon, obstacles: Iterable[Polygon]) -> Pose2 | None:
+    """The nearest pose out of every obstacle by a translation of at most MAX_DEPENETRATION_M of the box
+    at ``pose`` (``poly``): ``pose`` itself when nothing overlaps it, None when no such translation exists."""
     near = [o for o in obstacles if o.distance(poly) <= MAX_DEPENETRATION_M + SEPARATION_GAP_M]
     hit = [o for o in near if _overlaps(poly, o)]
     if not hit:
@@ -106,7 +104,8 @@ def _moved_out(pose: Pose2, size: tuple[float, ...], obstacles: Iterable[Polygon
 
 
 def _overlaps(a: Polygon, b: Polygon) -> bool:
-    return a.intersects(b) and not a.touches(b)
+    """More than touching: a shared area (the test :func:`_overlapping_ids` makes for all boxes at once)."""
+    return a.intersects(b) and a.intersection(b).area > 0.0
 
 
 def _free(poly: Polygon, obstacles: list[Polygon], dx: float, dy: float) -> bool:

@@ -1138,8 +1138,10 @@ def with_robot(scene: dict[str, Any], footprint: tuple[float, float]) -> dict[st
     its turning discs, lanes and push poses are those of the larger robot, and the smaller robot's
     footprint grown by the same margin lies inside the larger one's at every pose of the witness (its arm
     stands the same 0.17 m ahead of its shorter base, so its push poses are nearer the box, inside the lane
-    that the witness keeps free from the contact pose back to the turning spot). A larger robot is refused
-    (ValueError): nothing guarantees that it fits."""
+    that the witness keeps free from the contact pose back to the turning spot). With the body pusher the
+    base itself touches the face, so the strip 0.07 m deep behind the pushed face (the default arm robot's
+    margin starts there) is not covered by the witness: free in the families drawn here, not guaranteed.
+    A larger robot is refused (ValueError): nothing guarantees that it fits."""
     length, width = (float(v) for v in footprint)
     if not (0.0 < length <= FOOTPRINT[0] and 0.0 < width <= FOOTPRINT[1]):
         raise ValueError(f"robot footprint {length:g} x {width:g} m: the generated scenes are solvable by "
