@@ -15,7 +15,6 @@ import logging
 import math
 from collections.abc import Iterable, Mapping
 
-import numpy as np
 import shapely
 from shapely.affinity import translate
 from shapely.geometry import LineString, Polygon, box
@@ -38,39 +37,28 @@ BISECTIONS = 14
 def separated(scene: Scene, objects: Mapping[str, Pose2], as_given: Iterable[str] = ()) -> dict[str, Pose2]:
     """``objects`` (box id -> observed pose) with each box that overlaps a fixed obstacle, another box or
     the outside of the scene's bounds by at most MAX_DEPENETRATION_M moved out of it (in the scene's box
-    order, each against the others' poses so far; boxes the scene does not know, and those in
-    ``as_given``, stay where they are). Called on every observation, so the common case, nothing
-    overlapping, is one vectorised query."""
+    order, each against the others' poses so far). Boxes the scene does not know, and those in
+    ``as_given``, stay where they are, and two of those are not checked against each other: called on
+    every observation with the boxes still at their (valid) scene poses given, it looks only at the few
+    that moved."""
     boxes = {m.id: m for m in scene.movable if m.id in objects}
-    ids = list(boxes)
-    polys = {i: boxes[i].polygon_at(objects[i]) for i in ids}
-    fixed = [f.polygon for f in scene.fixed] + _outside(scene.bounds)
-    overlapping = _overlapping_ids(ids, polys, fixed) - set(as_given)
+    given = set(as_given)
+    todo = [i for i in boxes if i not in given]
     out = dict(objects)
-    for box_id in [i for i in ids if i in overlapping]:
-        others = [q for i, q in polys.items() if i != box_id]
-        moved = _moved_out(out[box_id], polys[box_id], fixed + others)
-        if moved is not None and moved != out[box_id]:
+    if not todo:
+        return out
+    fixed = [f.polygon for f in scene.fixed] + _outside(scene.bounds)
+    reach = {i: math.hypot(m.size[0], m.size[1]) / 2.0 for i, m in boxes.items()}
+    for box_id in todo:
+        pose = out[box_id]
+        others = [boxes[i].polygon_at(out[i]) for i in boxes if i != box_id and
+                  out[i].distance_to(pose) <= reach[i] + reach[box_id] + MAX_DEPENETRATION_M]
+        moved = _moved_out(pose, boxes[box_id].polygon_at(pose), fixed + others)
+        if moved is not None and moved != pose:
             log.info("box %s observed %.1f mm inside an obstacle: moved out to (%.4f, %.4f)", box_id,
-                     1000.0 * out[box_id].distance_to(moved), moved.x, moved.y)
+                     1000.0 * pose.distance_to(moved), moved.x, moved.y)
             out[box_id] = moved
-            polys[box_id] = boxes[box_id].polygon_at(moved)
     return out
-
-
-def _overlapping_ids(ids: list[str], polys: Mapping[str, Polygon], fixed: list[Polygon]) -> set[str]:
-    """The boxes whose polygon overlaps (more than touches) a fixed obstacle, the outside or another box."""
-    if not ids:
-        return set()
-    boxes = np.array([polys[i] for i in ids], dtype=object)
-    geoms = np.concatenate([np.array(fixed, dtype=object), boxes])
-    b, g = shapely.STRtree(geoms).query(boxes, predicate="intersects")
-    keep = g != b + len(fixed)                      # a box against itself
-    b, g = b[keep], g[keep]
-    if not len(b):
-        return set()
-    area = shapely.area(shapely.intersection(boxes[b], geoms[g]))
-    return {ids[k] for k in b[area > 0.0].tolist()}
 
 
 def _outside(bounds: tuple[float, float, float, float], thickness: float = 1.0) -> list[Polygon]:
@@ -104,7 +92,7 @@ def _moved_out(pose: Pose2, poly: Polygon, obstacles: Iterable[Polygon]) -> Pose
 
 
 def _overlaps(a: Polygon, b: Polygon) -> bool:
-    """More than touching: a shared area (the test :func:`_overlapping_ids` makes for all boxes at once)."""
+    """More than touching: a shared area."""
     return a.intersects(b) and a.intersection(b).area > 0.0
 
 
