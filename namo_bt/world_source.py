@@ -58,9 +58,8 @@ def reconcile_with_scene(scene: Scene, robot: Pose2, objects: dict[str, Pose2]) 
     if robot is not None and _near(robot, scene.robot.start):
         robot = scene.robot.start
     initial = {m.id: m.pose for m in scene.movable}
-    out = {box_id: initial[box_id] if box_id in initial and _near(pose, initial[box_id]) else pose
-           for box_id, pose in objects.items()}
-    at_start = [box_id for box_id, pose in out.items() if pose is initial.get(box_id)]
+    at_start = {box_id for box_id, pose in objects.items() if box_id in initial and _near(pose, initial[box_id])}
+    out = {box_id: initial[box_id] if box_id in at_start else pose for box_id, pose in objects.items()}
     return {"robot": robot, "objects": separated(scene, out, as_given=at_start)}
 
 #: what the plan expects of one box: a pose, or several acceptable poses (e.g. not yet pushed, or done)
